@@ -27,7 +27,8 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from stochmotion.data import synthetic
-from stochmotion.data.prepare import PreparedRelease, load_release
+from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
+from stochmotion.data.prepare import PrepareSettings, PreparedRelease, load_release
 from stochmotion.geometry import quat_sign_continuity, release_to_quat
 from stochmotion.skeleton import Skeleton, skeleton_for
 
@@ -109,8 +110,10 @@ class MotionDataModule(L.LightningDataModule):
     """Training and validation windows of one dataset; see the module docstring.
 
     After `setup()`: `skeleton`, `n_joints`, `actions`, `release` (the prepared
-    real release, or None on synthetic data) and `synthetic_test` (the synthetic
-    test set, or None on real data).
+    real release, or None on synthetic data), `synthetic_test` (the synthetic
+    test set, or None on real data) and `constants` (the rotations that are
+    constant in the training data, `stochmotion.data.constants`: from the
+    release's manifest, or measured the same way on the synthetic training rows).
     """
 
     def __init__(
@@ -159,6 +162,7 @@ class MotionDataModule(L.LightningDataModule):
         self.actions: tuple[str, ...] = ()
         self.release: PreparedRelease | None = None
         self.synthetic_test: synthetic.SyntheticMotion | None = None
+        self.constants: ConstantRotations | None = None
         self.train_set: WindowDataset | None = None
         self.val_set: WindowDataset | None = None
 
@@ -198,6 +202,9 @@ class MotionDataModule(L.LightningDataModule):
         seed = int(options["seed"])
         splits = [make(options["n_train"], 3 * seed), make(options["n_val"], 3 * seed + 1)]
         self.synthetic_test = make(options["n_test"], 3 * seed + 2)
+        rows = splits[0].frames
+        columns = constant_columns(rows, PrepareSettings.constant_threshold)
+        self.constants = constant_rotations(columns, rows.reshape(-1, rows.shape[-1]).mean(axis=0))
         return tuple(
             [
                 MotionSequence(f"synthetic/{name}/{i}", 0, quat, int(mode))
@@ -208,6 +215,7 @@ class MotionDataModule(L.LightningDataModule):
 
     def _release_sequences(self, release: PreparedRelease) -> tuple[list[MotionSequence], list[MotionSequence]]:
         self.actions = release.actions
+        self.constants = constant_rotations(release.constant_columns, release.mean)
         action_index = {name: i for i, name in enumerate(self.actions)}
         phases = (0, 1) if self.odd_frame_augmentation else (0,)
         train, val = [], []
