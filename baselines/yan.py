@@ -1,9 +1,11 @@
 """Yan et al. (MT-VAE style) concatenation baseline (SPEC 3.2).
 
 The Mix-and-Match pipeline with I fixed to {0..n-1} for ever: the past and
-the noise occupy fixed slots, so the network is free to learn to ignore the
-noise. The noise-weight ratio (SPEC 5) is exact here since every unit's role
-is fixed.
+the noise occupy fixed slots (the noise g(z) only the units of I0', the past
+only those of I0 at ResBlock2's input), so the network is free to learn to
+ignore the noise. The same `placement` and `latent_size` options apply; with I
+fixed, both placements give every unit a fixed role, and the noise-weight
+ratio (SPEC 5) is exact.
 """
 
 from torch import Tensor

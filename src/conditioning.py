@@ -74,6 +74,15 @@ class Conditioning(nn.Module):
         self.hidden_size = hidden_size
         self.pose_size = pose_size
 
+    @classmethod
+    def upgrade_options(cls, options: dict, state_keys: set[str]) -> dict:
+        """The options under which a checkpoint written by an older version of the scheme loads as it was.
+
+        options: the scheme's config saved in the checkpoint; state_keys: its
+        state-dict keys (the scheme's under "conditioning."). Default: unchanged.
+        """
+        return options
+
     def posterior(self, h_t: Tensor, h_future: Tensor) -> ConditioningOutput:
         """Training / ELBO path: (B, L), (B, L) -> h_z (B, L), kl (B,)."""
         return ConditioningOutput(h_t, h_t.new_zeros(h_t.shape[0]))

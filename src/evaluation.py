@@ -449,7 +449,7 @@ def load_model(checkpoint: Path):
     from stochmotion.model import Backbone
 
     try:
-        return Backbone.load_from_checkpoint(checkpoint, map_location="cpu").eval()
+        return Backbone.load(checkpoint, map_location="cpu").eval()
     except Exception as error:  # torch and Lightning raise many kinds for a bad file
         raise ValueError(f"{checkpoint}: not a readable checkpoint of a stochmotion model ({type(error).__name__}: {error})") from error
 

@@ -4,6 +4,17 @@ The noise z and the past encoding h_t are fused at a random index set I of
 n = ceil(alpha L) of the L hidden units, drawn afresh for every mini-batch, so
 the network cannot learn which units carry the noise and cannot ignore it.
 
+Placement is by position (`placement="position"`, the default, as in the
+authors' public tutorial): z (of `latent_size`, default L - n) is first mapped
+to L values by a learned layer g(z) = relu(W_g z + b_g), and Resample takes
+g(z)'s values at the positions of I'; ResBlock2 gives L values, of which those
+at I are used. Unit u therefore always receives the same noise feature
+g(z)_u whenever it is in I', whatever the rest of I. `placement="rank"` is the
+ablation that writes z (of size L - n) into the sorted positions of I' (its
+j-th entry to the j-th smallest index) and ResBlock2's n outputs into the
+sorted positions of I, so z_j lands on a different unit in every mini-batch;
+checkpoints written before the option existed are of that kind.
+
 Posterior convention: u = Resample(h_t, h_T; I), i.e. the past at I and the
 future at I' (the SPEC's). `posterior_future_at_indices=True` swaps them, as in
 the authors' public MNIST tutorial (the future at I, the past at I').
@@ -24,8 +35,11 @@ from stochmotion.conditioning import (
 )
 
 
+PLACEMENTS = ("position", "rank")
+
+
 class ResBlock2(nn.Module):
-    """Two-layer residual block L -> n: r = W_s v + W_2 relu(W_1 v)."""
+    """Two-layer residual block L -> out: r = W_s v + W_2 relu(W_1 v) (out = L, or n for rank placement)."""
 
     def __init__(self, in_size: int, out_size: int):
         super().__init__()
@@ -33,7 +47,7 @@ class ResBlock2(nn.Module):
         self.hidden = nn.Linear(in_size, in_size)
         self.out = nn.Linear(in_size, out_size)
 
-    def forward(self, v: Tensor) -> Tensor:  # (..., L) -> (..., n)
+    def forward(self, v: Tensor) -> Tensor:  # (..., L) -> (..., out)
         return self.skip(v) + self.out(torch.relu(self.hidden(v)))
 
     def input_weights(self) -> list[Tensor]:
@@ -45,7 +59,10 @@ class MixAndMatch(Conditioning):
     """Mix-and-Match conditioning (SPEC 3.2).
 
     - Training: one I per forward pass (per mini-batch), shared by the posterior
-      Resample and the decoding Resample; z ~ q(z | u) of size L - n.
+      Resample and the decoding Resample; z ~ q(z | u) of size `latent_size`.
+    - Decoding (placement "position"): v = Resample(h_t, g(z); I), r = ResBlock2(v)
+      (L values), w = Resample(r, h_t; I), h_z = tanh(W_d w + b_d); see the
+      module docstring for "rank".
     - Sampling: z ~ N(0, I) and each of the K samples draws its own I.
     - Curriculum of variation: I starts as I0 = {0..n-1}; c of I0's indices
       are dropped (chosen at random) and c indices are drawn uniformly from all
@@ -62,20 +79,43 @@ class MixAndMatch(Conditioning):
         pose_size: int,
         alpha: float = 0.5,
         posterior_future_at_indices: bool = False,
+        placement: str = "position",
+        latent_size: int | None = None,
     ):
         super().__init__(hidden_size, pose_size)
-        assert 0.0 < alpha < 1.0, alpha
+        if not 0.0 < alpha < 1.0:
+            raise ValueError(f"conditioning.alpha={alpha}; expected a fraction strictly between 0 and 1")
+        if placement not in PLACEMENTS:
+            raise ValueError(f"conditioning.placement={placement!r}; expected one of {PLACEMENTS}")
         size = hidden_size
         self.n_sampled = n = math.ceil(alpha * size)  # |I|
-        self.noise_size = size - n  # |I'| = dim z
+        self.placement = placement
+        self.noise_size = latent_size = int(latent_size or size - n)  # dim z
+        if placement == "rank" and latent_size != size - n:
+            raise ValueError(
+                f"conditioning.latent_size={latent_size}: rank placement writes z into the L - n = {size - n} "
+                "units of I', so z must have that size; use conditioning.placement=position for another size"
+            )
         self.posterior_future_at_indices = posterior_future_at_indices
-        self.encoder = nn.Sequential(  # VAE encoder: u (L) -> mu, log sigma^2 (L - n each)
-            nn.Linear(size, size), nn.ReLU(), nn.Linear(size, 2 * self.noise_size)
+        self.encoder = nn.Sequential(  # VAE encoder: u (L) -> mu, log sigma^2 (latent_size each)
+            nn.Linear(size, size), nn.ReLU(), nn.Linear(size, 2 * latent_size)
         )
-        self.resblock = ResBlock2(size, n)  # v (L) -> r (n)
+        if placement == "position":
+            self.latent_map = nn.Sequential(nn.Linear(latent_size, size), nn.ReLU())  # g: z -> L values
+            self.resblock = ResBlock2(size, size)  # v (L) -> r (L), read at I
+        else:
+            self.latent_map = None
+            self.resblock = ResBlock2(size, n)  # v (L) -> r (n), written into I by rank
         self.decoder = nn.Sequential(nn.Linear(size, size), nn.Tanh())  # VAE decoder: w -> h_z
         self.register_buffer("c", torch.zeros((), dtype=torch.long))
         self.last_indices: Tensor | None = None  # the I of the last training forward pass
+
+    @classmethod
+    def upgrade_options(cls, options: dict, state_keys: set[str]) -> dict:
+        """A checkpoint from before `placement` existed has no g: it placed the noise by rank."""
+        if "placement" in options or "conditioning.latent_map.0.weight" in state_keys:
+            return options
+        return {**options, "placement": "rank"}
 
     # --- index sets -----------------------------------------------------------------
     def canonical_indices(self, n_sets: int | None = None) -> tuple[Tensor, Tensor]:
@@ -97,19 +137,34 @@ class MixAndMatch(Conditioning):
         return order[..., :n].sort(-1).values, order[..., n:].sort(-1).values
 
     # --- the two paths ----------------------------------------------------------------
+    def noise_input(self, h_t: Tensor, z: Tensor, indices: Tensor, complement: Tensor) -> Tensor:
+        """v = Resample(h_t, g(z); I): (..., L), (..., latent_size) -> (..., L), the past at I, noise at I'.
+
+        Position placement: unit u in I' gets g(z)_u. Rank placement: the j-th
+        smallest unit of I' gets z_j.
+        """
+        noise = self.latent_map(z) if self.latent_map is not None else z
+        return resample(h_t, noise, indices, complement)
+
+    def merge_output(self, r: Tensor, h_t: Tensor, indices: Tensor, complement: Tensor) -> Tensor:
+        """w = Resample(r, h_t; I): ResBlock2's output at I, the past at I'.
+
+        Position placement: r has L values and unit u in I gets r_u. Rank
+        placement: r has n values and the j-th smallest unit of I gets r_j.
+        """
+        return resample(r, h_t, indices, complement)
+
     def decode(self, h_t: Tensor, z: Tensor, indices: Tensor, complement: Tensor) -> Tensor:
-        """(..., L), (..., L - n), I, I' -> h_z (..., L)."""
-        v = resample(h_t, z, indices, complement)  # (..., L): h_t at I, z at I'
-        r = self.resblock(v)  # (..., n)
-        w = resample(r, h_t, indices, complement)  # (..., L): r at I, h_t at I'
-        return self.decoder(w)
+        """(..., L), (..., latent_size), I, I' -> h_z (..., L)."""
+        v = self.noise_input(h_t, z, indices, complement)
+        return self.decoder(self.merge_output(self.resblock(v), h_t, indices, complement))
 
     def posterior(self, h_t: Tensor, h_future: Tensor) -> ConditioningOutput:
         indices, complement = self.draw_indices()  # one I for the whole mini-batch
         self.last_indices = indices
         first, second = (h_future, h_t) if self.posterior_future_at_indices else (h_t, h_future)
         u = resample(first, second, indices, complement)  # (B, L)
-        mu, logvar = self.encoder(u).chunk(2, dim=-1)  # (B, L - n) each
+        mu, logvar = self.encoder(u).chunk(2, dim=-1)  # (B, latent_size) each
         z = reparameterise(mu, logvar)
         return ConditioningOutput(self.decode(h_t, z, indices, complement), gaussian_kl(mu, logvar))
 
@@ -125,7 +180,7 @@ class MixAndMatch(Conditioning):
         b, size = h_t.shape
         indices, complement = self.draw_indices(n_sets=b if share_indices else b * k)
         indices = indices.view(b, -1, self.n_sampled).expand(b, k, -1)  # (B, K, n)
-        complement = complement.view(b, -1, self.noise_size).expand(b, k, -1)  # (B, K, L - n)
+        complement = complement.view(b, -1, size - self.n_sampled).expand(b, k, -1)  # (B, K, L - n)
         z = torch.randn(b, 1 if share_noise else k, self.noise_size, device=h_t.device)
         h = h_t.unsqueeze(1).expand(b, k, size)  # (B, K, L)
         return self.decode(h, z.expand(b, k, -1), indices, complement)
@@ -142,10 +197,17 @@ class MixAndMatch(Conditioning):
         return int(self.c) == self.n_sampled
 
     def noise_weight_norms(self, indices: Tensor | None = None) -> dict[str, float]:
-        """Norms of the ResBlock2 input weights on z (columns I') and on h_t (columns I).
+        """Norms of the weights acting on z ('noise') and on h_t ('condition') at ResBlock2's input.
 
-        With the canonical I0 by default: exact for a fixed-index scheme; for
-        Mix-and-Match, whose units carry z or h_t by turns, one index set's snapshot.
+        ResBlock2 reads v through two weight blocks (skip and hidden layer); the
+        condition norm is that of their columns at I, where v holds h_t. Rank
+        placement: v holds z itself at I', so the noise norm is that of the
+        columns at I'. Position placement: v holds g(z) at I', so the weights
+        acting on z are the products W[:, I'] W_g[I', :] (the linear map from z
+        to ResBlock2's pre-activations when g's ReLU passes everything; it only
+        ever shrinks it), and the noise norm is theirs. With the canonical I0 by
+        default: exact for a fixed-index scheme; for Mix-and-Match, whose units
+        carry z or h_t by turns, one index set's snapshot.
         """
         if indices is None:
             indices, complement = self.canonical_indices()
@@ -154,7 +216,12 @@ class MixAndMatch(Conditioning):
             mask[indices] = False
             complement = mask.nonzero().squeeze(-1)
         weights = self.resblock.input_weights()
+        if self.latent_map is None:
+            noise = [w[:, complement] for w in weights]
+        else:
+            w_g = self.latent_map[0].weight[complement]  # (L - n, latent_size)
+            noise = [w[:, complement] @ w_g for w in weights]
         return {
-            "noise": weight_norm(*(w[:, complement] for w in weights)),
+            "noise": weight_norm(*noise),
             "condition": weight_norm(*(w[:, indices] for w in weights)),
         }

@@ -5,11 +5,14 @@
     conditioning(h_t, h_T) --> h_z (B, L), KL (B,)                    (SPEC 3.2)
     decoder GRU cell from h_z, autoregressive from the last observed pose:
         x_{k+1} = normalise(x_k + head(h_k)) per joint                 (residual quaternions)
+        joints constant in the training data keep their constant rotation, and
+        quaternion components that are zero there stay exactly zero   (SPEC 3.1)
 
 Loss: L = L_rot + L_skl + lambda * KL, minimised as errors. L_rot is the
-sign-aware squared quaternion error, L_skl the squared error of forward-
-kinematics positions (metres) after global alignment (root rotation and
-translation zeroed); both are summed over frames and joints (and x, y, z) and
+sign-aware squared quaternion error over the joints that are predicted (the
+constant joints are not), L_skl the squared error of forward-kinematics
+positions (metres) after global alignment (root rotation and translation
+zeroed); both are summed over frames and joints (and x, y, z) and
 averaged over the batch, like a Gaussian log-likelihood, and the KL is summed
 over latent dimensions (and over steps for per-step schemes). lambda follows a
 logistic curve, teacher forcing a linear decay per epoch, and the curriculum
@@ -21,6 +24,7 @@ config's `_target_` (`conf/conditioning/*.yaml`).
 """
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import NamedTuple
 
 import hydra
@@ -30,6 +34,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from stochmotion.conditioning import Conditioning, weight_norm
+from stochmotion.data.constants import ConstantRotations
 from stochmotion.geometry import quat_normalize, quat_sign_aware_sq_error
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
 from stochmotion.skeleton import skeleton_for
@@ -62,6 +67,11 @@ class Backbone(L.LightningModule):
         kl_annealing: `KLAnnealing` options (steepness, midpoint in steps).
         curriculum: `Curriculum` options (start_step, end_step).
         rot_weight, skl_weight: weights of L_rot and L_skl (1 and 1 in the paper).
+        constants: `ConstantRotations.to_dict()` of the training data (train.py
+            fills it in from the data module); None holds nothing.
+        hold_constant: whether the decoder holds those rotations (SPEC 3.1); false
+            predicts every joint freely (an ablation; checkpoints written before
+            this option have no `constants` and hold nothing).
     """
 
     def __init__(
@@ -76,16 +86,29 @@ class Backbone(L.LightningModule):
         curriculum: Mapping | None = None,
         rot_weight: float = 1.0,
         skl_weight: float = 1.0,
+        constants: Mapping | None = None,
+        hold_constant: bool = True,
     ):
         conditioning, kl_annealing, curriculum = map(
             _plain, (conditioning, kl_annealing, curriculum)
         )
+        constants = _plain(constants) or None
         super().__init__()
         self.save_hyperparameters()
         self.skeleton = skeleton_for(skeleton)
         self.n_joints = self.skeleton.n_joints
         self.pose_size = pose = 4 * self.n_joints  # P
         self.n_predicted = n_predicted
+        self.constants = ConstantRotations.from_dict(constants) if constants else None
+        if self.constants is not None and self.constants.n_joints != self.n_joints:
+            raise ValueError(
+                f"model.constants describe {self.constants.n_joints} joints; the {skeleton} skeleton has {self.n_joints}"
+            )
+        held = self.constants if (self.constants is not None and hold_constant) else ConstantRotations(self.n_joints)
+        # Derived from the hyper-parameters, so not saved in the state dict (older checkpoints lack them).
+        self.register_buffer("held_joints", held.joint_mask(), persistent=False)  # (J,)
+        self.register_buffer("held_quaternions", held.quaternion_table(), persistent=False)  # (J, 4)
+        self.register_buffer("free_components", held.component_mask(), persistent=False)  # (J, 4)
 
         self.past_encoder = nn.GRU(pose, hidden_size, batch_first=True)
         self.future_encoder = nn.GRU(pose, hidden_size, batch_first=True)
@@ -102,7 +125,36 @@ class Backbone(L.LightningModule):
         self.kl_annealing = KLAnnealing(**kl_annealing)
         self.curriculum = Curriculum(**curriculum)
 
+    # ---------------------------------------------------------------- checkpoints
+    @classmethod
+    def load(cls, checkpoint: str | Path, map_location: str | torch.device = "cpu") -> "Backbone":
+        """`load_from_checkpoint`, with the scheme's options upgraded for a checkpoint of an older
+        version (e.g. Mix-and-Match before `placement`: it loads with placement=rank and samples as
+        it did)."""
+        state = torch.load(checkpoint, map_location="cpu", weights_only=True, mmap=True)
+        options = dict(state.get("hyper_parameters", {}).get("conditioning") or {})
+        scheme = hydra.utils.get_class(options["_target_"]) if "_target_" in options else Conditioning
+        upgraded = scheme.upgrade_options(options, set(state.get("state_dict", {})))
+        extra = {"conditioning": upgraded} if upgraded != options else {}
+        return cls.load_from_checkpoint(checkpoint, map_location=map_location, **extra)
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        """Refuse, in one line naming the options, a checkpoint that needs options this model lacks."""
+        options = dict(self.hparams.conditioning)
+        upgraded = type(self.conditioning).upgrade_options(options, set(checkpoint.get("state_dict", {})))
+        if upgraded != options:
+            needed = " ".join(f"conditioning.{k}={v}" for k, v in upgraded.items() if options.get(k) != v)
+            raise ValueError(
+                f"the checkpoint was written by an older version of {options.get('_target_')}; "
+                f"load it with {needed}"
+            )
+
     # ------------------------------------------------------------------ pieces
+    def hold(self, poses: Tensor) -> Tensor:
+        """Unnormalised poses (..., J, 4) -> unit quaternions with the constant rotations held (SPEC 3.1)."""
+        poses = quat_normalize(poses * self.free_components)
+        return torch.where(self.held_joints[:, None], self.held_quaternions, poses)
+
     def encode(self, encoder: nn.GRU, poses: Tensor) -> Tensor:
         """(B, F, J, 4) -> final hidden state (B, L)."""
         assert poses.shape[-2:] == (self.n_joints, 4), poses.shape
@@ -132,7 +184,7 @@ class Backbone(L.LightningModule):
             target = future[:, k].flatten(1) if future is not None else None  # (N, P)
             extra, step_kl = self.conditioning.step_input(x, target)  # (N, D), (N,)
             h = self.decoder(torch.cat([x, extra], dim=-1), h)  # (N, L)
-            pose = quat_normalize((x + self.pose_head(h)).view(n, self.n_joints, 4)).flatten(1)
+            pose = self.hold((x + self.pose_head(h)).view(n, self.n_joints, 4)).flatten(1)
             poses.append(pose)
             kl = kl + step_kl
             x = pose
@@ -153,7 +205,7 @@ class Backbone(L.LightningModule):
 
     def sequence_losses(self, predicted: Tensor, future: Tensor) -> dict[str, Tensor]:
         """L_rot and L_skl of every sequence: (B, T, J, 4), (B, T, J, 4) -> {"rot": (B,), "skl": (B,)}."""
-        rot = quat_sign_aware_sq_error(predicted, future).sum((1, 2))
+        rot = quat_sign_aware_sq_error(predicted, future).masked_fill(self.held_joints, 0.0).sum((1, 2))
         positions = self.skeleton.forward_kinematics(self.skeleton.align_globally(predicted))
         with torch.no_grad():
             truth = self.skeleton.forward_kinematics(self.skeleton.align_globally(future))

@@ -385,8 +385,9 @@ def _fit(cfg: DictConfig, run_dir: Path, checkpoint: Path | None, overrides: lis
 
     # Plain containers, so that checkpoints (which keep the hyper-parameters) load weights-only.
     datamodule: L.LightningDataModule = hydra.utils.instantiate(cfg.data, _convert_="all")
+    datamodule.setup("fit")  # the model holds the rotations that are constant in its training data
     model: L.LightningModule = hydra.utils.instantiate(
-        cfg.model, conditioning=cfg.conditioning, _recursive_=False
+        cfg.model, conditioning=cfg.conditioning, constants=datamodule.constants.to_dict(), _recursive_=False
     )
     callbacks = _instantiate_all(cfg.get("callbacks"))
     loggers = _instantiate_all(cfg.get("logger"))

@@ -110,6 +110,9 @@ def test_checkpoint_round_trip(trained):
     state, state_loaded = model.state_dict(), loaded.state_dict()
     assert state.keys() == state_loaded.keys()
     assert all(torch.equal(state[k], state_loaded[k]) for k in state)
+    # The rotations constant in the training data travel with the checkpoint (SPEC 3.1).
+    assert loaded.constants == objects["datamodule"].constants and loaded.constants.joints
+    assert torch.equal(loaded.held_joints, objects["datamodule"].constants.joint_mask())
     observed = next(iter(objects["datamodule"].val_dataloader()))["observed"][:2]
     model.eval()
     torch.manual_seed(1)

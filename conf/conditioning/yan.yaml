@@ -1,3 +1,6 @@
 # Yan et al. (MT-VAE style): Mix-and-Match's pipeline with I fixed to {0..n-1}.
 _target_: stochmotion.baselines.yan.Concatenation
 alpha: 0.5
+# As for Mix-and-Match (conf/conditioning/mixmatch.yaml); with I fixed both give fixed slots.
+placement: position
+latent_size: null

@@ -16,3 +16,7 @@ curriculum:
   end_step: 300
 rot_weight: 1.0
 skl_weight: 1.0
+# Hold the rotations that are constant in the training data (SPEC 3.1): constant joints keep
+# their value, exp-map columns constant at zero keep their quaternion component at zero.
+# false predicts every joint freely (an ablation). train.py fills in model.constants.
+hold_constant: true

@@ -1,0 +1,40 @@
+"""A Mix-and-Match checkpoint from before `conditioning.placement` (tests/fixtures/README.md)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from stochmotion.model import Backbone
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+CHECKPOINT = FIXTURES / "mixmatch_rank_placement.ckpt"
+
+
+def test_an_old_checkpoint_loads_with_rank_placement_and_samples_as_before():
+    model = Backbone.load(CHECKPOINT).eval()
+    assert model.conditioning.placement == "rank"
+    expected = np.load(FIXTURES / "mixmatch_rank_placement_samples.npz")
+    torch.manual_seed(int(expected["seed"]))
+    samples = model.sample(torch.from_numpy(expected["observed"]), 4, steps=5)
+    assert np.array_equal(samples.quaternions.numpy(), expected["quaternions"])
+
+
+def test_continuing_an_old_checkpoint_under_todays_defaults_is_refused_naming_the_option():
+    state = torch.load(CHECKPOINT, map_location="cpu", weights_only=True)
+    options = {k: v for k, v in state["hyper_parameters"].items() if k != "conditioning"}
+    model = Backbone(conditioning=state["hyper_parameters"]["conditioning"], **options)
+    assert model.conditioning.placement == "position"
+    with pytest.raises(ValueError, match=r"conditioning\.placement=rank") as error:
+        model.on_load_checkpoint(state)
+    assert "\n" not in str(error.value)
+
+
+def test_a_new_checkpoint_needs_no_upgrade(tmp_path):
+    model = Backbone({"_target_": "stochmotion.mixmatch.MixAndMatch"}, hidden_size=8, n_predicted=3)
+    state = {"state_dict": model.state_dict()}
+    model.on_load_checkpoint(state)  # no error
+    assert type(model.conditioning).upgrade_options(dict(model.hparams.conditioning), set(state["state_dict"])) == dict(
+        model.hparams.conditioning
+    )
