@@ -9,10 +9,12 @@ Writes into OUT:
 - `table1.{md,tex,csv}`: quality and diversity of the four stochastic schemes on Human3.6M
   and CMU (Diversity, Quality, conditional Inception Score, test ELBO and KL, training KL);
 - `table2.{md,tex,csv}`: their best-of-K Euler-angle error (S-MSE, K = euler_k, 50 by default)
-  on the standard Human3.6M windows, per action and horizon;
+  on the standard Human3.6M windows, per action and horizon (80 to 1000 ms);
 - `table3.{md,tex,csv}`: the same for the zero-velocity baseline, the deterministic GRU and
-  Mix-and-Match, computed, beside the published rows of the literature CSV
-  (`--literature`, default reports/literature.csv), each marked "reported" with its citation;
+  Mix-and-Match;
+- in each of the three, above the computed rows, the published rows of the literature CSV
+  (`--literature`, default reports/literature.csv), each marked "reported" with its citation,
+  its numbers written as there, and the file's notes on the whole table beside them;
 - `euler_error.{md,csv}`: every evaluated result's Euler error per action, with its run;
 - `fig4_samples.png`, `samples.gif`, `fig5_latent_diversity.png`, `fig6_diversity_quality.png`
   (`stochmotion.figures`);
@@ -45,7 +47,6 @@ from omegaconf import OmegaConf
 from stochmotion.files import shown
 
 HORIZONS_MS = ("80", "160", "320", "400", "560", "1000")
-SHORT_HORIZONS_MS = ("80", "160", "320", "400")
 STANDARD_ACTIONS = ("walking", "eating", "smoking", "discussion")
 STOCHASTIC = ("yan", "walker", "barsoum", "mixmatch")
 DATASET_LABELS = {"h36m": "Human3.6M", "cmu": "CMU Mocap", "synthetic": "synthetic"}
@@ -258,6 +259,7 @@ class Cell:
     n: int = 0
     status: str = "ok"  # ok | reported | not reported | failed | incomplete | not evaluated | missing | unavailable | unreadable
     notes: list[str] = field(default_factory=list)
+    digits: int | None = None  # a reported number keeps the decimals of its source, not the column's
 
 
 @dataclass
@@ -370,8 +372,19 @@ def table3_spec(actions: Sequence[str], horizons: Sequence[str]) -> TableSpec:
     )  # fmt: skip
 
 
+def decimals(text: str) -> int | None:
+    """Decimals written in a number's text: "0.51" -> 2, "7" -> 0; None for "1e-3"."""
+    if "e" in text.lower():
+        return None
+    return len(text.split(".", 1)[1]) if "." in text else 0
+
+
 def read_literature(path: Path | None) -> tuple[list[dict], list[str]]:
-    """Rows of the literature CSV, and problems reading it (never an exception)."""
+    """Rows of the literature CSV, and problems reading it (never an exception).
+
+    A row without a method is a note on its whole table (its `note`; no value). A number keeps,
+    as `digits`, the decimals it is written with, so that a table shows it as published.
+    """
     if path is None:
         return [], []
     if not path.is_file():
@@ -385,8 +398,11 @@ def read_literature(path: Path | None) -> tuple[list[dict], list[str]]:
         return [], [f"literature file `{path}` lacks columns {sorted(set(LITERATURE_COLUMNS) - set(rows[0]))}"]
     good, problems = [], []
     for i, row in enumerate(rows, start=2):
+        if not row["method"]:
+            good.append({**row, "value": None, "digits": None})
+            continue
         try:
-            row["value"] = float(row["value"])
+            row["value"], row["digits"] = float(row["value"]), decimals(row["value"].strip())
             good.append(row)
         except ValueError:
             problems.append(f"literature file `{path}`, line {i}: value {row['value']!r} is not a number; row skipped")
@@ -394,25 +410,40 @@ def read_literature(path: Path | None) -> tuple[list[dict], list[str]]:
 
 
 def literature_rows(spec: TableSpec, literature: Sequence[dict]) -> list[Row]:
-    """The reported rows of a table, one per (method, citation), in the file's order."""
-    rows: dict[tuple[str, str], Row] = {}
-    for entry in (e for e in literature if e["table"] == spec.name):
-        key = (entry["method"], entry["citation"])
-        row = rows.setdefault(key, Row(f"reported:{len(rows)}", entry["method"], "reported", {}, citation=entry["citation"]))
-        for group in spec.groups:
-            if group.dataset != entry["dataset"] or (entry["action"] and entry["action"] != group.key):
-                continue
-            for column in group.columns:
-                if column.key == entry["metric"]:
-                    where = f"{entry['citation']}, {entry['source_table']}" + (f" ({entry['note']})" if entry["note"] else "")
-                    row.cells[(group.key, column.key)] = Cell(entry["value"], None, 1, "reported")
+    """The reported rows of a table, one per (method, citation), in the file's order.
+
+    A note that every number of a row shares is the row's, with its source; a note that only
+    some have (e.g. the printed std of one Inception Score) is on those cells.
+    """
+    entries: dict[tuple[str, str], list[dict]] = {}
+    for entry in (e for e in literature if e["table"] == spec.name and e["method"]):
+        entries.setdefault((entry["method"], entry["citation"]), []).append(entry)
+    rows = []
+    for (method, citation), found in entries.items():
+        row = Row(f"reported:{len(rows)}", method, "reported", {}, citation=citation)
+        notes = {e["note"] for e in found}
+        shared = notes.pop() if len(notes) == 1 else ""
+        for entry in found:
+            for group in spec.groups:
+                if group.dataset != entry["dataset"] or (entry["action"] and entry["action"] != group.key):
+                    continue
+                for column in (c for c in group.columns if c.key == entry["metric"]):
+                    where = f"{citation}, {entry['source_table']}" + (f" ({shared})" if shared else "")
                     if where not in row.provenance:
                         row.provenance.append(where)
-    for row in rows.values():
+                    cell_notes = [entry["note"]] if entry["note"] and not shared else []
+                    row.cells[(group.key, column.key)] = Cell(entry["value"], None, 1, "reported", cell_notes, entry["digits"])
         for group in spec.groups:
             for column in group.columns:
                 row.cells.setdefault((group.key, column.key), Cell(status="not reported"))
-    return list(rows.values())
+        rows.append(row)
+    return rows
+
+
+def literature_notes(spec: TableSpec, literature: Sequence[dict]) -> list[str]:
+    """The literature's notes on a whole table, each with its source."""
+    return [f"{e['note']} ({e['citation']}, {e['source_table']})" if e["citation"] else e["note"]
+            for e in literature if e["table"] == spec.name and not e["method"] and e["note"]]  # fmt: skip
 
 
 def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> list[Row]:
@@ -440,6 +471,7 @@ class Table:
     setting: str
     rows: list[Row]
     notes: list[str] = field(default_factory=list)  # numbered footnotes
+    reported_notes: list[str] = field(default_factory=list)  # the literature's notes on the reported rows
 
     def note_number(self, text: str) -> int:
         if text not in self.notes:
@@ -448,7 +480,9 @@ class Table:
 
 
 def build_table(spec: TableSpec, results: Sequence[Result], setting: str, literature: Sequence[dict]) -> Table:
-    table = Table(spec, setting, literature_rows(spec, literature) + computed_rows(spec, results, setting))
+    reported = literature_rows(spec, literature)
+    table = Table(spec, setting, reported + computed_rows(spec, results, setting))
+    table.reported_notes = literature_notes(spec, literature) if reported else []
     for row in table.rows:  # number the notes in reading order
         if row.source == "reported":
             row.marks = [table.note_number(f"{row.label}: reported in {where}") for where in row.provenance]
@@ -471,6 +505,7 @@ def cell_text(table: Table, cell: Cell, digits: int, plus_minus: str = "±") -> 
     marks = cell_marks(table, cell)
     if cell.mean is None:
         return cell.status, marks
+    digits = digits if cell.digits is None else cell.digits
     text = number(cell.mean, digits)
     if cell.std is not None:
         text += f" {plus_minus} {number(cell.std, digits)}"
@@ -493,6 +528,7 @@ def to_markdown(tables: Sequence[Table]) -> str:
     spec = tables[0].spec
     lines = [f"# {spec.title}", "", spec.caption, "", "Cells: mean over seeds ± sample std when several seeds exist. "
              "A cell without a number says why; numbers in brackets refer to the notes below each table.", ""]  # fmt: skip
+    lines += [line for note in tables[0].reported_notes for line in (f"Reported rows: {note}", "")]
     for table in tables:
         lines += [f"## Setting: {table.setting}", ""]
         header = ["method"] + [f"{g.label} {c.label}" for g, c in columns_of(spec)]
@@ -544,8 +580,9 @@ def to_latex(tables: Sequence[Table]) -> str:
                 cells.append(text + (rf"\textsuperscript{{{','.join(map(str, marks))}}}" if marks else ""))
             label = latex_escape(row_name(row)) + (rf"\textsuperscript{{{','.join(map(str, row.marks))}}}" if row.marks else "")
             out.append(f"{label} & " + " & ".join(cells) + r" \\")
+        caption = " ".join([spec.caption] + [f"Reported rows: {note}" for note in table.reported_notes])
         out += [r"\bottomrule", r"\end{tabular}",
-                rf"\caption{{{latex_escape(spec.title)} (setting: {latex_escape(table.setting)}). {latex_escape(spec.caption)}}}"]  # fmt: skip
+                rf"\caption{{{latex_escape(spec.title)} (setting: {latex_escape(table.setting)}). {latex_escape(caption)}}}"]  # fmt: skip
         if table.notes:
             out.append(r"\par\footnotesize " + " ".join(f"{i}. {latex_escape(t)}" for i, t in enumerate(table.notes, start=1)))
         out += [r"\end{table*}", ""]
@@ -572,7 +609,8 @@ def to_csv(tables: Sequence[Table], path: Path) -> None:
                     cell, base = row.cells[(group.key, column.key)], f"{group.key}/{column.key}"
                     line.update({base: cell.mean, f"{base}/std": cell.std, f"{base}/n": cell.n or None, f"{base}/status": cell.status})
                     notes += [t for t in cell.notes if t not in notes]
-                line["notes"] = " | ".join([table.notes[m - 1] for m in row.marks] + notes)
+                table_notes = table.reported_notes if row.source == "reported" else []
+                line["notes"] = " | ".join(table_notes + [table.notes[m - 1] for m in row.marks] + notes)
                 writer.writerow(line)
 
 
@@ -700,7 +738,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--literature", default=str(DEFAULT_LITERATURE), help="CSV of published numbers ('' for none)")
     parser.add_argument("--setting", help="only runs of this training experiment (e.g. cpu_small)")
     parser.add_argument("--actions", default=",".join(STANDARD_ACTIONS), help="actions of Tables 2-3")
-    parser.add_argument("--horizons", default=",".join(SHORT_HORIZONS_MS), help="horizons (ms) of Tables 2-3")
+    parser.add_argument("--horizons", default=",".join(HORIZONS_MS), help="horizons (ms) of Tables 2-3")
     parser.add_argument("--samples-run", help="the run (or baseline folder) Fig. 4 and the GIF show")
     parser.add_argument("--condition", type=int, help="the condition of Fig. 4 and the GIF (default: median spread)")
     parser.add_argument("--no-figures", action="store_true")

@@ -6,6 +6,7 @@ or absent run must leave its cell marked and explained, never a crash and never 
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 from pathlib import Path
@@ -14,9 +15,18 @@ import pandas as pd
 import pytest
 import yaml
 
-from stochmotion.reports import collect, main
+from stochmotion.reports import (
+    DATASET_LABELS,
+    DEFAULT_LITERATURE,
+    HORIZONS_MS,
+    collect,
+    main,
+    table1_spec,
+)
 
 EULER = {"80": 0.394, "160": 0.678, "320": 0.986, "400": 1.152, "560": 1.351, "1000": 1.3155}
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_TABLES = ROOT / ".." / "shared" / "literature" / "mixmatch_cvpr2020.csv"  # Tables 1-3 as read from the paper
 
 
 def eval_metrics(method: str, dataset: str, **values) -> dict:
@@ -164,7 +174,7 @@ def test_table1_takes_a_publication_s_numbers_beside_the_computed_rows(runs, tmp
     assert reported["h36m/diversity"] == pytest.approx(3.5) and rows.loc["computed", "h36m/diversity"] == pytest.approx(2.0)
     assert reported["cmu/kl_train_final"] == pytest.approx(1.25) and reported["h36m/quality/status"] == "not reported"
     markdown = (tmp_path / "out" / "table1.md").read_text()
-    assert "(reported) [1] | 3.500 |" in markdown and "A. Author. The paper. 2020, Table 1" in markdown
+    assert "(reported) [1] | 3.5 |" in markdown and "A. Author. The paper. 2020, Table 1" in markdown
 
 
 def test_settings_are_reported_apart_and_a_rerun_supersedes_a_failure(tmp_path):
@@ -197,3 +207,130 @@ def test_tables_from_runs_name_their_sources_and_failures(tmp_path):
     assert "| walking | 0.39 | 0.68 | 0.99 | 1.15 | 1.35 | 1.32 |" in markdown
     assert "broken/metrics.json" in markdown and "JSONDecodeError" in markdown
     assert main(["--runs", str(tmp_path / "absent"), "--out", str(tmp_path / "out")]) == 1
+
+
+# ------------------------------------------------------------------------------ published rows
+
+
+def read_entries(path: Path) -> list[dict]:
+    """The numbers of a literature CSV (comment lines and notes on whole tables left out)."""
+    with open(path, newline="") as stream:
+        return [r for r in csv.DictReader(line for line in stream if not line.startswith("#")) if r["method"]]
+
+
+def markdown_cells(markdown: str, label: str) -> dict[str, str]:
+    """{column header: cell text} of the first table row whose method cell starts with `label`."""
+    lines = markdown.splitlines()
+    header = next(line for line in lines if line.startswith("| method |")).strip("| ").split(" | ")
+    row = next(line for line in lines if line.startswith(f"| {label} "))
+    return dict(zip(header, row.strip("| ").split(" | ")))
+
+
+def zero_velocity_of_the_spec() -> dict[tuple[str, str], str]:
+    """(action, horizon) -> the published zero-velocity value quoted in docs/SPEC.md 4.1."""
+    spec = (ROOT / "docs" / "SPEC.md").read_text()
+    quoted = spec.split("Published zero-velocity values", 1)[1].split(":", 1)[1].split("(The", 1)[0]
+    values = {}
+    for action, numbers in re.findall(r"(walking|eating|smoking|discussion) ((?:\d\.\d\d ?)+)", quoted):
+        values.update({(action, ms): v for ms, v in zip(HORIZONS_MS, numbers.split())})
+    return values
+
+
+def test_every_number_of_the_literature_file_is_shown_beside_the_computed_rows(runs, tmp_path):
+    entries = read_entries(DEFAULT_LITERATURE)
+    assert {e["table"] for e in entries} == {"table1", "table2", "table3"}
+    table1_columns = {c.key: c.label for c in table1_spec().groups[0].columns}
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    for name in ("table1", "table2", "table3"):
+        table = pd.read_csv(tmp_path / "out" / f"{name}.csv")
+        reported = table[table["source"] == "reported"].set_index(["label", "citation"])
+        markdown = (tmp_path / "out" / f"{name}.md").read_text()
+        for e in (e for e in entries if e["table"] == name):
+            column = f"{e['action'] or e['dataset']}/{e['metric']}"
+            row = reported.loc[(e["method"], e["citation"])]
+            assert row[f"{column}/status"] == "reported" and row[column] == pytest.approx(float(e["value"])), e
+            if e["action"]:  # Tables 2-3: "<action> <ms>"
+                header = f"{e['action']} {e['metric']}"
+            else:  # Table 1: "<dataset> <column label>"
+                header = f"{DATASET_LABELS[e['dataset']]} {table1_columns[e['metric']]}"
+            shown = markdown_cells(markdown, f"{e['method']} (reported)")[header]
+            assert shown.split(" [")[0] == e["value"], (e, shown)  # as written in the file, e.g. 0.51, not 0.5
+        assert (table["source"] == "computed").any()  # beside the computed rows
+
+
+def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_zero_velocity_reprint():
+    if not PAPER_TABLES.is_file():
+        pytest.skip(f"{PAPER_TABLES} is absent: the paper's tables as read from it are not in this checkout")
+    ours = {(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e for e in read_entries(DEFAULT_LITERATURE)}
+    paper = read_entries(PAPER_TABLES)
+    assert len(paper) > 300 and len(ours) == len(paper)  # nothing else: the original row replaces the reprint
+    for e in paper:
+        if e["method"] == "Zero Velocity":  # the reprint of Martinez et al.'s row: the original stands in for it
+            continue
+        mine = ours[(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"])]
+        assert float(mine["value"]) == float(e["value"]) and mine["source_table"] == e["source_table"], e
+    reprint = {(e["action"], e["metric"]): e for e in paper if e["method"] == "Zero Velocity"}
+    original = {(e["action"], e["metric"]): e for e in read_entries(DEFAULT_LITERATURE) if e["method"] == "Zero-velocity"}
+    assert set(original) == set(reprint)
+    differ = {k for k in reprint if float(reprint[k]["value"]) != float(original[k]["value"])}
+    assert differ == {("walking", "160")} and "typo" in reprint[("walking", "160")]["note"]
+    assert reprint[("walking", "160")]["value"] in original[("walking", "160")]["note"]  # the misprint is named
+
+
+def test_one_zero_velocity_row_is_reported_martinez_s_with_its_walking_160_ms(runs, tmp_path):
+    spec = zero_velocity_of_the_spec()
+    assert {a for a, _ in spec} == {"walking", "eating", "smoking"} and len(spec) == 18
+    entries = [e for e in read_entries(DEFAULT_LITERATURE) if re.sub("[^a-z]", "", e["method"].lower()) == "zerovelocity"]
+    assert {(e["method"], e["citation"]) for e in entries} == {("Zero-velocity", entries[0]["citation"])}
+    assert "Martinez" in entries[0]["citation"]
+    by_cell = {(e["action"], e["metric"]): e for e in entries}
+    assert len(by_cell) == len(entries) == 24  # four actions, six horizons, each once
+    for key, value in spec.items():
+        assert by_cell[key]["value"] == value, key
+    assert "0.86" in by_cell[("walking", "160")]["note"] and "typo" in by_cell[("walking", "160")]["note"]
+
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    table = pd.read_csv(tmp_path / "out" / "table3.csv")
+    reported = table[table["source"] == "reported"]
+    zero = reported[reported["label"].str.lower().str.replace("[^a-z]", "", regex=True) == "zerovelocity"]
+    assert len(zero) == 1 and zero.iloc[0]["walking/160"] == pytest.approx(float(spec[("walking", "160")]))
+    for action in ("walking", "eating", "smoking", "discussion"):
+        assert all(zero.iloc[0][f"{action}/{ms}/status"] == "reported" for ms in HORIZONS_MS), action
+    markdown = (tmp_path / "out" / "table3.md").read_text()
+    assert markdown.count("| Zero-velocity (reported)") == 1
+    assert markdown_cells(markdown, "Zero-velocity (reported)")["walking 160"] == spec[("walking", "160")]
+    table_note = next(line for line in markdown.splitlines() if line.startswith("Reported rows:"))
+    assert "0.86" in table_note and "typo" in table_note and "Martinez" in table_note
+
+
+def test_tables_2_and_3_show_every_published_horizon_even_where_a_computed_row_lacks_it(tmp_path):
+    runs = tmp_path / "runs"
+    short = {"walking": {ms: EULER[ms] for ms in HORIZONS_MS[:4]}}  # up to 400 ms
+    fake_run(runs, "h36m_mixmatch", "mixmatch", "h36m", 0, euler_error=short)
+    published = {e["metric"] for e in read_entries(DEFAULT_LITERATURE) if e["table"] in ("table2", "table3")}
+    assert published == set(HORIZONS_MS)
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    for name in ("table2", "table3"):
+        table = pd.read_csv(tmp_path / "out" / f"{name}.csv")
+        for _, row in table[table["source"] == "reported"].iterrows():
+            for action in ("walking", "eating", "smoking", "discussion"):
+                assert all(row[f"{action}/{ms}/status"] == "reported" for ms in HORIZONS_MS), (name, row["label"], action)
+        mixmatch = table[(table["source"] == "computed") & (table["method"] == "mixmatch")].iloc[0]
+        assert mixmatch["walking/400"] == pytest.approx(EULER["400"])
+        assert mixmatch["walking/1000/status"] == "unavailable" and "euler_error.walking.1000 is absent" in mixmatch["notes"]
+        markdown = (tmp_path / "out" / f"{name}.md").read_text()
+        published_row = markdown_cells(markdown, "Mix-and-Match (reported)")
+        assert all(published_row[f"{action} {ms}"][:1].isdigit() for action in ("walking", "discussion") for ms in HORIZONS_MS)
+        assert markdown_cells(markdown, "Mix-and-Match |")["walking 1000"].startswith("unavailable [")  # says why
+
+
+def test_table1_says_the_paper_s_elbo_and_diversity_are_not_in_our_units(runs, tmp_path):
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    markdown = (tmp_path / "out" / "table1.md").read_text()
+    note = next(line for line in markdown.splitlines() if line.startswith("Reported rows:"))
+    assert "ELBO" in note and "Diversity" in note and "sum per test sequence" in note and "orderings" in note
+    table = pd.read_csv(tmp_path / "out" / "table1.csv")
+    assert all(note.removeprefix("Reported rows: ") in notes for notes in table[table["source"] == "reported"]["notes"])
+    assert "Reported rows:" in (tmp_path / "out" / "table1.tex").read_text()
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "none"), "--no-figures", "--literature", ""]) == 0
+    assert "Reported rows:" not in (tmp_path / "none" / "table1.md").read_text()  # no reported rows, no note on them
