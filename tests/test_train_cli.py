@@ -177,6 +177,20 @@ def test_configs_for_experiments_loggers_trainers_and_launchers(tmp_path):
     assert compose_train(tmp_path, "experiment=paper_cmu", tiny=False).data.dataset == "cmu"
     small = compose_train(tmp_path, "experiment=cpu_small", tiny=False)
     assert small.data.dataset == "h36m" and small.trainer.max_time is not None
+    # cpu_long: the paper configuration's schedules scaled by the ratio of iterations.
+    ratio = lambda cfg: cfg.trainer.max_steps / paper.trainer.max_steps  # noqa: E731
+    steps_per_epoch = lambda cfg: cfg.data.windows_per_epoch // cfg.data.batch_size  # noqa: E731
+    long = compose_train(tmp_path, "experiment=cpu_long", tiny=False)
+    assert long.trainer.max_steps >= 20_000 and long.data.dataset == "h36m" and long.trainer.max_time is None
+    assert long.model.kl_annealing.midpoint == paper.model.kl_annealing.midpoint * ratio(long)
+    assert long.model.kl_annealing.steepness == pytest.approx(paper.model.kl_annealing.steepness / ratio(long))
+    assert long.model.curriculum.end_step == paper.model.curriculum.end_step * ratio(long)
+    tf_end = lambda cfg: cfg.model.teacher_forcing_epochs * steps_per_epoch(cfg) / cfg.trainer.max_steps  # noqa: E731
+    assert tf_end(long) == tf_end(paper) == 0.2
+    short = compose_train(tmp_path, "experiment=cpu_long_short_tf", tiny=False)
+    assert short.model.teacher_forcing_epochs == small.model.teacher_forcing_epochs == 2
+    assert OmegaConf.masked_copy(short, ["data", "trainer"]) == OmegaConf.masked_copy(long, ["data", "trainer"])
+    assert short.model.curriculum == long.model.curriculum and short.model.kl_annealing == long.model.kl_annealing
     assert compose_train(tmp_path, "trainer=ddp").trainer.strategy == "ddp"
     assert compose_train(tmp_path, "trainer=gpu").trainer.accelerator == "gpu"
     from hydra.utils import instantiate

@@ -1,0 +1,41 @@
+# @package _global_
+# A long CPU scale whose schedules end well before it does (fidelity check of the paper's claims):
+# Human3.6M, 128-unit GRUs, batch 64, 16 -> 60 frames, 20K iterations (the paper: 100K).
+# The paper configuration's schedules (experiment/paper_h36m.yaml) scaled by 20K / 100K:
+# teacher forcing reaches 0 at 20 % of training (4K iterations = 80 epochs of 50), the KL weight's
+# logistic midpoint at 4K with 5x the steepness, the curriculum of variation over the first 8K.
+# experiment=cpu_long_short_tf is the same with teacher forcing over after 2 epochs (as cpu_small).
+# Validation every 20 epochs (1000 iterations), periodic checkpoints every 2000 for Figures 5-6.
+# python train.py experiment=cpu_long conditioning=mixmatch
+defaults:
+  - override /data: h36m
+
+data:
+  n_observed: 16
+  n_predicted: 60
+  batch_size: 64
+  windows_per_epoch: 3200  # 50 iterations an epoch
+  val_windows: 640
+
+model:
+  hidden_size: 128
+  lr: 1.0e-3
+  teacher_forcing_epochs: 80  # P_tf reaches 0 at 4K of 20K iterations
+  kl_annealing:
+    steepness: 0.0025
+    midpoint: 4000
+  curriculum:
+    start_step: 0
+    end_step: 8000
+
+trainer:
+  max_steps: 20000
+  max_epochs: -1
+  max_time: null
+  gradient_clip_val: 5.0
+  check_val_every_n_epoch: 20
+  log_every_n_steps: 50
+
+callbacks:
+  periodic_checkpoint:
+    every_n_train_steps: 2000
