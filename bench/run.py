@@ -192,8 +192,10 @@ def analytic_flops(hidden: int, batch: int = 64, t: int = 16, horizon: int = 60,
     gru = lambda steps, inputs: steps * 2 * batch * 3 * hidden * (inputs + hidden)  # noqa: E731
     n = math.ceil(0.5 * hidden)
     linear = lambda i, o: 2 * batch * i * o  # noqa: E731
-    conditioning = (linear(hidden, hidden) + linear(hidden, 2 * (hidden - n))  # VAE encoder
-                    + linear(hidden, n) + linear(hidden, hidden) + linear(hidden, n)  # ResBlock2
+    latent = hidden - n
+    conditioning = (linear(hidden, hidden) + linear(hidden, 2 * latent)  # VAE encoder
+                    + linear(latent, hidden)  # g, the latent map (position placement)
+                    + 3 * linear(hidden, hidden)  # ResBlock2, L -> L
                     + linear(hidden, hidden))  # VAE decoder  # fmt: skip
     forward = gru(t, pose) + gru(horizon, pose) + conditioning + gru(horizon, pose) + horizon * linear(hidden, pose)
     return 3.0 * forward
