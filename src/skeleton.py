@@ -114,8 +114,9 @@ class Skeleton:
         has_children = [bool(k) for k in self.children()]
         positions: list[torch.Tensor] = []  # J x (..., 3)
         world: list[torch.Tensor | None] = []  # J x (..., 3, 3), None for leaves
-        for j, p in enumerate(self.parents):
-            local = rotations[..., j, :, :]
+        # One unbind rather than a select per joint: its backward is one stack, not J zero-filled
+        # (..., J, 3, 3) gradients.
+        for j, (p, local) in enumerate(zip(self.parents, rotations.unbind(-3))):
             if p < 0:
                 positions.append(root_positions.to(rotations.dtype))
                 world.append(local)
