@@ -22,6 +22,8 @@ mm_threshold: 0.5     # last-observed-pose distance for MMADE / MMFDE
 inception: true       # conditional Inception Score (trains the action classifier once per dataset)
 quality: true         # Quality (trains a real-vs-generated classifier per evaluation)
 quality_n: 2000       # real and generated motions each (paper scale: 25000)
+quality_block_frames: null  # Quality's frame-disjoint blocks, frames (null: two windows, 2 (t + T))
+quality_seed: 0       # the Quality classifier's held-out pairs, weights and shuffling
 
 # Replace an existing metrics.json / samples.npz instead of refusing.
 overwrite: false

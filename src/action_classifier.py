@@ -1,18 +1,12 @@
 """Action classifier for the conditional Inception Score: an HCN-style co-occurrence CNN (SPEC 5).
 
 Input: 3D joint positions of a clip of ``n_frames`` frames (default 60, the predicted
-horizon at 25 Hz), in metres, root-relative and with the root rotation removed
-(`clip_positions`: `Skeleton.align_globally`, then forward kinematics with the root at the
-origin), on a subset of the dataset's joints (`classifier_joints`):
-
-- Human3.6M (and the synthetic data, which lives on its skeleton): the 17-joint layout of
-  the position-based literature, `skeleton.H36M_POSITION_JOINTS` (SPEC 2.1);
-- CMU: the root and every joint with a non-zero bone offset (28 of 38; the other ten sit
-  exactly on their parent).
-
-The root stays in both layouts although it is always at the origin, so the same position
-tensors serve the position metrics. `ActionClassifier` accepts positions on the whole
-skeleton (N, T, J_skeleton, 3) or on the subset (N, T, J, 3).
+horizon at 25 Hz), made from local quaternions by `stochmotion.evaluator_inputs.EvaluatorInput`,
+the one function the training clips and the evaluated samples both go through: constant joints
+held at their constant rotation, root rotation removed, forward kinematics with the root at the
+origin, metres, on the informative joints only (neither constant nor on their parent: 20 joints
+on Human3.6M, the synthetic data and CMU). `ActionClassifier` takes quaternions (N, T, J, 4) on
+the whole skeleton and converts them itself, or positions already converted (N, T, J', 3).
 
 Network (`HCN`), after Li et al. 2018, "Co-occurrence Feature Learning from Skeleton Data
 for Action Recognition and Detection with Hierarchical Aggregation": two streams, one on
@@ -38,10 +32,10 @@ evenly spread validation windows (the same for every seed). Labels are the actio
 (``"mode"``). The classifier is cached under
 ``<cache_dir>/evaluators/action-<dataset>-<key>/`` with ``model.pt`` (weights and
 constructor arguments, loadable with ``torch.load(weights_only=True)``), ``metadata.json``
-(held-out accuracy, training curve, seed, config, data identity, window counts, wall time)
-and ``curve.csv``; the key hashes the data identity (the release's source sha256 and
-preparation cache key, or the synthetic options), the split settings, the config, the
-label source and the seed. The folder is written into a temporary sibling and renamed.
+(held-out accuracy, training curve, seed, config, data identity, the joints read, window
+counts, wall time) and ``curve.csv``; the key hashes the format version, the data identity
+(the release's source sha256 and preparation cache key, or the synthetic options), the
+split settings, the config, the label source and the seed. The folder is written into a temporary sibling and renamed.
 
     python -m stochmotion.action_classifier --dataset h36m --source ../shared/data/h3.6m.zip
 
@@ -81,11 +75,13 @@ from tqdm.auto import tqdm
 
 from stochmotion.data.datamodule import MotionDataModule, WindowDataset
 from stochmotion.data.synthetic import MODES
-from stochmotion.skeleton import H36M_POSITION_JOINTS, Skeleton
+from stochmotion.evaluator_inputs import EvaluatorInput, evaluator_input
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+# 2: inputs of the informative joints, made by `EvaluatorInput` (1 read the root and H36M's
+# 17-joint layout); a new version gives a new cache key, so no classifier of 1 is reused.
+FORMAT_VERSION = 2
 FPS = 25
 LABEL_SOURCES = ("action", "mode")
 MODEL_FILE, METADATA_FILE, CURVE_FILE = "model.pt", "metadata.json", "curve.csv"
@@ -209,10 +205,11 @@ def _pool() -> nn.MaxPool2d:
 
 
 class ActionClassifier(nn.Module):
-    """An `HCN` with what it was trained on: classes, joint subset and metadata.
+    """An `HCN` with what it was trained on: classes, input conversion and metadata.
 
-    `forward` / `predict_proba` take positions (N, T, J, 3) on the whole skeleton
-    (`n_skeleton_joints`, the subset `joints` is picked here) or on the subset itself.
+    `forward` / `predict_proba` take quaternions (N, T, J, 4) on the whole skeleton, converted
+    by `inputs` (an `EvaluatorInput`, as the training clips were), or that conversion's output
+    (N, T, n_joints, 3). `inputs` is given as `EvaluatorInput.to_dict()` (plain containers).
     """
 
     def __init__(
@@ -220,54 +217,51 @@ class ActionClassifier(nn.Module):
         config: ActionClassifierConfig,
         classes: Sequence[str],
         n_joints: int,
-        joints: Sequence[int] | None = None,
-        n_skeleton_joints: int | None = None,
+        inputs: dict | None = None,
         metadata: dict | None = None,
     ):
         super().__init__()
-        if joints is not None and len(joints) != n_joints:
-            raise ValueError(f"{len(joints)} joint indices for a classifier of {n_joints} joints")
+        self.inputs = None if inputs is None else EvaluatorInput.from_dict(inputs)
+        if self.inputs is not None and len(self.inputs.joints) != n_joints:
+            raise ValueError(f"{len(self.inputs.joints)} input joints for a classifier of {n_joints} joints")
         self.config, self.classes = config, tuple(classes)
-        self.joints = None if joints is None else tuple(int(j) for j in joints)
-        self.n_joints, self.n_skeleton_joints = n_joints, n_skeleton_joints
+        self.n_joints = n_joints
         self.metadata = dict(metadata or {})
         self.network = HCN(n_joints, config.n_frames, len(self.classes), config)
 
-    def forward(self, positions: torch.Tensor) -> torch.Tensor:
-        """(N, T, J_skeleton or J, 3) metres -> (N, C) logits."""
-        if (
-            self.joints is not None
-            and positions.shape[-2] == self.n_skeleton_joints != self.n_joints
-        ):
-            positions = positions[..., list(self.joints), :]
-        return self.network(positions)
+    def forward(self, motions: torch.Tensor) -> torch.Tensor:
+        """(N, T, J, 4) quaternions or (N, T, n_joints, 3) converted positions -> (N, C) logits."""
+        if motions.shape[-1] == 4:
+            if self.inputs is None:
+                raise ValueError("this classifier has no input conversion: give it positions (N, T, J, 3)")
+            motions = self.inputs(motions)
+        return self.network(motions.float())
 
     @torch.no_grad()
-    def predict_proba(self, positions: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
-        """Class probabilities p(y | x) for the Inception Score: (N, T, J, 3) -> (N, C)."""
+    def predict_proba(self, motions: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
+        """Class probabilities p(y | x) for the Inception Score: motions as in `forward` -> (N, C)."""
         was_training = self.training
         self.eval()
         try:
             parameter = next(self.parameters())
             chunks = [
-                self(chunk.to(parameter)).softmax(dim=-1).cpu()
-                for chunk in positions.split(batch_size)
+                self(chunk.to(parameter.device)).softmax(dim=-1).cpu()
+                for chunk in motions.split(batch_size)
             ]
         finally:
             self.train(was_training)
-        return torch.cat(chunks) if chunks else positions.new_zeros(0, len(self.classes))
+        return torch.cat(chunks) if chunks else motions.new_zeros(0, len(self.classes))
 
     @torch.no_grad()
-    def accuracy(self, positions: torch.Tensor, labels: torch.Tensor) -> float:
-        return float((self.predict_proba(positions).argmax(-1) == labels.cpu()).float().mean())
+    def accuracy(self, motions: torch.Tensor, labels: torch.Tensor) -> float:
+        return float((self.predict_proba(motions).argmax(-1) == labels.cpu()).float().mean())
 
     def constructor_arguments(self) -> dict:
         return {
             "config": self.config.to_dict(),
             "classes": list(self.classes),
             "n_joints": self.n_joints,
-            "joints": None if self.joints is None else list(self.joints),
-            "n_skeleton_joints": self.n_skeleton_joints,
+            "inputs": None if self.inputs is None else self.inputs.to_dict(),
         }
 
     def save_weights(self, path: Path) -> None:
@@ -298,25 +292,6 @@ def read_saved_classifier(directory: str | os.PathLike, map_location: str | torc
 
 
 # --------------------------------------------------------------------------- data
-
-
-def classifier_joints(skeleton: Skeleton) -> tuple[int, ...]:
-    """The joints the classifier sees: H36M's 17-joint layout, or root + non-zero bones (CMU)."""
-    if skeleton.name in ("h36m", "synthetic"):
-        return tuple(H36M_POSITION_JOINTS)
-    lengths = skeleton.bone_lengths()
-    return (0,) + tuple(j for j in range(1, skeleton.n_joints) if lengths[j] > 0)
-
-
-def clip_positions(quat: torch.Tensor, skeleton: Skeleton, chunk: int = 512) -> torch.Tensor:
-    """(N, T, J, 4) local quaternions -> (N, T, J, 3) float32 positions, metres, globally aligned."""
-    assert quat.ndim == 4 and quat.shape[-2:] == (skeleton.n_joints, 4), (
-        f"clip_positions: expected (N, T, {skeleton.n_joints}, 4), got {tuple(quat.shape)}"
-    )
-    with torch.no_grad():
-        return torch.cat(
-            [skeleton.forward_kinematics(skeleton.align_globally(part)).float() for part in quat.split(chunk)]
-        ) if len(quat) else quat.new_zeros(quat.shape[:-1] + (3,))  # fmt: skip
 
 
 def random_indices(n_available: int, n: int | None, seed: int) -> torch.Tensor:
@@ -510,12 +485,15 @@ def train_action_classifier(
     classes: Sequence[str],
     config: ActionClassifierConfig = ActionClassifierConfig(),
     seed: int = 0,
-    joints: Sequence[int] | None = None,
-    n_skeleton_joints: int | None = None,
+    inputs: EvaluatorInput | None = None,
     device: str | torch.device = "cpu",
     progress: bool = True,
 ) -> tuple[ActionClassifier, list[dict]]:
-    """Fit an `ActionClassifier` on (positions (N, T, J, 3), labels (N,)) pairs; returns it and its curve."""
+    """Fit an `ActionClassifier` on (positions (N, T, J, 3), labels (N,)) pairs; returns it and its curve.
+
+    `inputs`: the conversion that made the positions, kept so the classifier converts
+    quaternions the same way later (None: it takes positions only).
+    """
     (train_x, train_y), (val_x, val_y) = train, val
     for name, x, y in (("train", train_x, train_y), ("val", val_x, val_y)):
         if (
@@ -532,7 +510,7 @@ def train_action_classifier(
             raise ValueError(f"{name}: labels must lie in 0..{len(classes) - 1} and not be empty")
     with seeded(seed):
         classifier = ActionClassifier(
-            config, classes, train_x.shape[2], joints, n_skeleton_joints
+            config, classes, train_x.shape[2], None if inputs is None else inputs.to_dict()
         ).to(device)
         curve = fit_classifier(
             classifier.network, (train_x, train_y), (val_x, val_y),
@@ -549,12 +527,12 @@ def training_clips(
     label_source: str,
     classes: Sequence[str],
 ) -> tuple[dict, dict]:
-    """Positions and labels of the training and held-out clips, and how many of each class.
+    """Classifier inputs and labels of the training and held-out clips, and how many of each class.
 
-    Returns ({"train": (positions (N, T, J, 3), labels (N,)), "val": ...}, counts).
+    Returns ({"train": (positions (N, T, J', 3), labels (N,)), "val": ...}, counts), the positions
+    made from the clips' quaternions by the data module's `EvaluatorInput`.
     """
-    datamodule.setup()
-    joints = list(classifier_joints(datamodule.skeleton))
+    inputs = evaluator_input(datamodule)
     splits = {
         "train": (datamodule.train_set, random_indices(len(datamodule.train_set), config.n_train_windows, seed)),
         "val": (datamodule.val_set, spread_indices(len(datamodule.val_set), config.n_val_windows)),
@@ -563,7 +541,7 @@ def training_clips(
     for split, (dataset, indices) in splits.items():
         quat, labels = window_clips(dataset, indices, config.n_frames)
         labels = labels[label_source]
-        data[split] = (clip_positions(quat, datamodule.skeleton)[:, :, joints], labels)
+        data[split] = (inputs(quat), labels)
         counts[split] = {
             "windows": len(indices),
             "windows_available": len(dataset),
@@ -615,10 +593,9 @@ def load_or_train(
 
     started = time.perf_counter()
     data, counts = training_clips(datamodule, config, seed, label_source, classes)
-    joints = classifier_joints(datamodule.skeleton)
+    inputs = evaluator_input(datamodule)
     classifier, curve = train_action_classifier(
-        data["train"], data["val"], classes, config, seed,
-        joints=joints, n_skeleton_joints=datamodule.skeleton.n_joints, device=device, progress=progress,
+        data["train"], data["val"], classes, config, seed, inputs=inputs, device=device, progress=progress,
     )  # fmt: skip
     classifier.metadata = {
         "kind": "action_classifier",
@@ -632,7 +609,8 @@ def load_or_train(
         "seed": int(seed),
         "label_source": label_source,
         "classes": list(classes),
-        "joints": list(joints),
+        "joints": list(inputs.joints),
+        "input": inputs.describe(),
         "config": config.to_dict(),
         "data": identity,
         "windows": counts,

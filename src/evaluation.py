@@ -50,8 +50,10 @@ from stochmotion.data.protocols import (
     sweep_windows,
 )
 from stochmotion.data.synthetic import MODES, nearest_mode
+from stochmotion.evaluator_inputs import evaluator_input
 from stochmotion.files import write_text_atomically
 from stochmotion.geometry import quat_to_release
+from stochmotion.quality_windows import evaluation_sequences, quality_split
 from stochmotion.skeleton import H36M_POSITION_JOINTS, Skeleton
 
 log = logging.getLogger(__name__)
@@ -140,6 +142,7 @@ class Conditions:
     pool_obs_quat: torch.Tensor  # (P, t, J, 4) every test window of the sweep
     pool_gt_quat: torch.Tensor  # (P, T, J, 4)
     pool_index: np.ndarray  # (N,) row of each condition in the pool
+    sequences: dict[str, torch.Tensor] = field(default_factory=dict)  # every test sequence, (F, J, 4)
     templates: np.ndarray | None = None  # synthetic: (N, M, T, 99) noise-free mode continuations
     true_modes: np.ndarray | None = None  # synthetic: (N,)
     notes: dict = field(default_factory=dict)
@@ -147,10 +150,10 @@ class Conditions:
 
 def build_conditions(datamodule: MotionDataModule, n_conditions: int, stride: int) -> Conditions:
     t, horizon = datamodule.n_observed, datamodule.n_predicted
+    sequences = evaluation_sequences(datamodule)
     if datamodule.dataset == "synthetic":
-        datamodule.setup("test")
         test = datamodule.synthetic_test
-        quat = release_rows_to_quat(test.frames)  # (P, t + T, J, 4)
+        quat = torch.stack(list(sequences.values()))  # (P, t + T, J, 4)
         n = min(n_conditions, len(quat))
         return Conditions(
             window_id=np.array([f"synthetic/test/{i}" for i in range(n)]),
@@ -161,6 +164,7 @@ def build_conditions(datamodule: MotionDataModule, n_conditions: int, stride: in
             pool_obs_quat=quat[:, :t],
             pool_gt_quat=quat[:, t:],
             pool_index=np.arange(n),
+            sequences=sequences,
             templates=test.mode_templates(np.arange(n)),
             true_modes=test.modes[:n],
         )
@@ -169,11 +173,8 @@ def build_conditions(datamodule: MotionDataModule, n_conditions: int, stride: in
     if not windows:
         raise ValueError(f"{release.name}: no test sequence is long enough for {50 + horizon} frames")
     observed, future = [], []
-    cache: dict[str, torch.Tensor] = {}
     for window in windows:
-        if window.sequence not in cache:
-            cache[window.sequence] = release_rows_to_quat(release.frames(window.sequence))
-        quat = cache[window.sequence]
+        quat = sequences[window.sequence]
         observed.append(quat[window.future_start - t : window.future_start])
         future.append(quat[window.future_start : window.future_start + horizon])
     pick = np.unique(np.linspace(0, len(windows) - 1, min(n_conditions, len(windows))).round().astype(np.int64))
@@ -187,6 +188,7 @@ def build_conditions(datamodule: MotionDataModule, n_conditions: int, stride: in
         pool_obs_quat=torch.stack(observed),
         pool_gt_quat=torch.stack(future),
         pool_index=pick,
+        sequences=sequences,
     )
 
 
@@ -244,8 +246,9 @@ def evaluate_method(
 ) -> tuple[dict, dict]:
     """(metrics, samples) for `method` on `datamodule`'s test conditions; see the module docstring.
 
-    extras: optional hooks, {"inception": callable(pred_pos (N*K, T, J, 3)) -> probs,
-    "quality": callable(conditions) -> (value, notes), "kl_train_final": float}.
+    extras: optional hooks, {"inception": callable(pred_quat (N*K, T, J, 4)) -> probs (the action
+    classifier's `predict_proba`, which converts the quaternions as it converted its training
+    clips), "quality": callable(conditions) -> (value, notes), "kl_train_final": float}.
     """
     extras = extras or {}
     notes: dict[str, str] = {}
@@ -310,8 +313,8 @@ def evaluate_method(
         samples["true_mode"] = conditions.true_modes
 
     if "inception" in extras:
-        n, k = saved["pred_pos"].shape[:2]
-        probs = extras["inception"](saved["pred_pos"].flatten(0, 1)).view(n, k, -1)
+        n, k = saved["pred_quat"].shape[:2]
+        probs = extras["inception"](saved["pred_quat"].flatten(0, 1)).view(n, k, -1)
         score = M.ConditionalInceptionScore()
         score.update(probs.double())
         result["inception_score"] = mean_std(score.compute())
@@ -437,7 +440,7 @@ def evaluate(cfg: DictConfig) -> dict:
     if options.inception:
         extras["inception"] = action_classifier(datamodule, cfg.paths.cache_dir).predict_proba
     if options.quality:
-        extras["quality"] = quality_hook(generators, output_dir / "quality", cfg)
+        extras["quality"] = quality_hook(generators, output_dir / "quality", cfg, datamodule)
     metrics, samples = evaluate_method(method, datamodule, options, extras)
     metrics.update(provenance, config=OmegaConf.to_container(cfg, resolve=True))
     write_outputs(output_dir, metrics, samples)
@@ -485,31 +488,42 @@ def action_classifier(datamodule: MotionDataModule, cache_dir: str):
     return load_or_train(datamodule, cache_dir, seed=0, label_source=label_source)
 
 
-def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: DictConfig):
+def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: DictConfig, datamodule: MotionDataModule):
     """Quality = 1 - held-out accuracy of a real-vs-generated classifier (SPEC 5).
 
-    Generated motions come from every generator (a run's periodic checkpoints and its
-    evaluated one, or the baseline itself), one future each for a seeded subset of the
-    test sweep's windows; the real ones are those windows' true futures.
+    Windows from `quality_windows.quality_split` over the test sequences: `quality_n` real
+    futures from one block of every block pair, as many conditions from the other block, none
+    sharing a frame with a real-class window. The conditions are dealt out in turn to the
+    generators (a run's periodic checkpoints and its evaluated one, or the baseline itself),
+    one future each. Whole block pairs are held out; both classes are read through the data's
+    `EvaluatorInput`, as the action classifier reads them.
     """
     from stochmotion.quality_classifier import train_quality_classifier
 
+    inputs = evaluator_input(datamodule)
+
     def compute(conditions: Conditions):
-        pool, n = len(conditions.pool_obs_quat), int(cfg.get("quality_n", 2000))
-        n = min(n, pool)
-        order = torch.randperm(pool, generator=torch.Generator().manual_seed(0))[:n]
-        parts = np.array_split(order.numpy(), len(generators))
-        horizon = conditions.pool_gt_quat.shape[1]
+        t, horizon = conditions.obs_quat.shape[1], conditions.gt_quat.shape[1]
+        lengths = {key: len(sequence) for key, sequence in conditions.sequences.items()}
+        split = quality_split(lengths, t, horizon, int(cfg.get("quality_n", 2000)), cfg.get("quality_block_frames"))
+        n = len(split.real)
+        parts = [np.arange(k, n, len(generators)) for k in range(len(generators))]
+        observed = split.conditions(conditions.sequences)  # (n, t, J, 4)
         generated = [
-            sample_in_chunks(method, conditions.pool_obs_quat[part], 1, horizon, 256, f"quality {name}")[:, 0]
+            sample_in_chunks(method, observed[part], 1, horizon, 256, f"quality {name}")[:, 0]
             for (name, method), part in zip(generators, parts)
         ]
+        groups = split.groups()
+        groups = torch.cat((groups[:n], groups[n:][torch.from_numpy(np.concatenate(parts))]))
         _, metadata = train_quality_classifier(
-            conditions.pool_gt_quat[order], generated, seed=0, checkpoint_names=[name for name, _ in generators],
-            output_dir=output_dir, overwrite=bool(cfg.get("overwrite", False)),
+            split.real_futures(conditions.sequences), generated, seed=int(cfg.get("quality_seed", 0)),
+            checkpoint_names=[name for name, _ in generators],
+            output_dir=output_dir, overwrite=bool(cfg.get("overwrite", False)), inputs=inputs, groups=groups,
         )  # fmt: skip
-        note = (f"1 - held-out accuracy of a real-vs-generated GRU classifier on {n} real + {n} generated "
-                f"futures from {len(generators)} generator(s); classifier and curve in {output_dir}")  # fmt: skip
+        note = (f"1 - held-out accuracy of a real-vs-generated GRU classifier on {n} real test futures + {n} "
+                f"generated ones from {len(generators)} generator(s), for conditions in test windows sharing no frame "
+                f"with the real ones ({split.n_groups} block pairs, {metadata['held_out_split']}); "
+                f"classifier and curve in {output_dir}")  # fmt: skip
         return float(metadata["quality"]), {"quality": note}
 
     return compute

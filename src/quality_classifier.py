@@ -12,22 +12,28 @@ stacks them and the metadata records how many came from each. A stratified, seed
 ``held_out_fraction`` of each class is held out. Sizes (`QUALITY_SCALES`): 25,000 +
 25,000 at paper scale, 2,000 + 2,000 at CPU scale.
 
-Input. Motion sequences (N, T, ...), flattened per frame to V values, plus their
-frame-to-frame change (zero at the first frame): (N, T, D) with D = 2V. The platform passes
-the predicted horizon in the model's representation, unit quaternions (N, T, J, 4), so
-V = 4J (D = 256 on Human3.6M). A 4-D tensor with a trailing axis of 4 is taken to be
-quaternions and put in a canonical sign first (`canonical_quaternions`: each joint's first
-frame in the w >= 0 hemisphere, then sign-continuous along time), so that the classifier
-cannot separate the sources by the arbitrary sign of q versus -q. Anything else (e.g.
-positions (N, T, J, 3)) is used as it is. Features are standardised with the mean and std of
-the training split (kept in the model as buffers).
+Held-out split. By default a stratified, seeded ``held_out_fraction`` of each class. With
+``groups`` (one id per motion, real ones first), whole groups are held out instead, seeded,
+until the fraction is reached: overlapping test windows put in one group never fall on both
+sides of the split, so the held-out accuracy cannot come from recognising a neighbour of a
+training motion. `stochmotion.quality_windows` makes such groups.
+
+Input. Quaternion sequences (N, T, J, 4) go through the data's
+`stochmotion.evaluator_inputs.EvaluatorInput` (``inputs``), the same conversion as the action
+classifier's: positions of the informative joints, constant joints held, root aligned
+(N, T, J', 3); a quaternion sequence without ``inputs`` is an error, so no constant joint is
+ever read. Any other (N, T, ...) tensor is used as it is. Per frame the V values, plus their
+frame-to-frame change (zero at the first frame): (N, T, D) with D = 2V (120 on Human3.6M).
+Features are standardised with the mean and std of the training split (kept in the model as
+buffers).
 
 Network (`QualityClassifier`): a GRU over the frames; its last layer's final hidden state
 -> a linear layer -> one logit, positive for "real" (label 1; generated is 0).
 
 Outputs, when ``output_dir`` is given: ``model.pt`` (weights and constructor arguments,
 ``torch.load(weights_only=True)``), ``metadata.json`` (held-out accuracy and Quality, per
-class accuracies, training curve, seed, config, counts per checkpoint, wall time) and
+class accuracies, training curve, seed, config, the joints read, the held-out split, counts
+per checkpoint, wall time) and
 ``curve.csv``, written into a temporary folder and renamed into place.
 
     python -m stochmotion.quality_classifier --dataset h36m --source ../shared/data/h3.6m.zip \\
@@ -66,11 +72,11 @@ from stochmotion.action_classifier import (
     write_directory_atomically,
 )
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.geometry import quat_sign_continuity
+from stochmotion.evaluator_inputs import EvaluatorInput, evaluator_input
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: positions of the informative joints (`EvaluatorInput`); 1 read quaternions
 REAL, GENERATED = 1, 0
 
 
@@ -100,11 +106,15 @@ QUALITY_SCALES: dict[str, QualityClassifierConfig] = {
 
 
 class QualityClassifier(nn.Module):
-    """GRU over frames -> one logit, positive for real. (N, T, ...) -> (N,)."""
+    """GRU over frames -> one logit, positive for real. (N, T, ...) -> (N,).
 
-    def __init__(self, n_features: int, hidden_size: int = 128, n_layers: int = 1):
+    `inputs` (`EvaluatorInput.to_dict()`, or None) converts quaternion sequences (N, T, J, 4).
+    """
+
+    def __init__(self, n_features: int, hidden_size: int = 128, n_layers: int = 1, inputs: dict | None = None):
         super().__init__()
         self.n_features, self.hidden_size, self.n_layers = n_features, hidden_size, n_layers
+        self.inputs = None if inputs is None else EvaluatorInput.from_dict(inputs)
         self.register_buffer("feature_mean", torch.zeros(n_features))
         self.register_buffer("feature_std", torch.ones(n_features))
         self.gru = nn.GRU(n_features, hidden_size, n_layers, batch_first=True)
@@ -112,7 +122,7 @@ class QualityClassifier(nn.Module):
         self.metadata: dict = {}
 
     def forward(self, motions: torch.Tensor) -> torch.Tensor:
-        x = motion_features(motions)  # (N, T, D)
+        x = motion_features(motions, self.inputs)  # (N, T, D)
         assert x.shape[-1] == self.n_features, (
             f"expected {self.n_features} features per frame, got {tuple(motions.shape)}"
         )
@@ -133,6 +143,7 @@ class QualityClassifier(nn.Module):
             "n_features": self.n_features,
             "hidden_size": self.hidden_size,
             "n_layers": self.n_layers,
+            "inputs": None if self.inputs is None else self.inputs.to_dict(),
         }
 
     def save_weights(self, path: Path) -> None:
@@ -160,20 +171,19 @@ def is_quaternion_sequence(motions: torch.Tensor) -> bool:
     return motions.ndim == 4 and motions.shape[-1] == 4
 
 
-def canonical_quaternions(quat: torch.Tensor) -> torch.Tensor:
-    """(N, T, J, 4): every joint's frame 0 in the w >= 0 hemisphere, then sign-continuous along T."""
-    sign = torch.where(quat[:, :1, :, :1] < 0, -1.0, 1.0).to(quat.dtype)  # (N, 1, J, 1)
-    return quat_sign_continuity(quat * sign, dim=1)
-
-
-def motion_features(motions: torch.Tensor) -> torch.Tensor:
+def motion_features(motions: torch.Tensor, inputs: EvaluatorInput | None = None) -> torch.Tensor:
     """(N, T, ...) motions -> (N, T, D) float32 classifier input; see the module docstring."""
     if motions.ndim < 3:
         raise ValueError(
             f"expected motions (N, T, ...) with per-frame values, got {tuple(motions.shape)}"
         )
     if is_quaternion_sequence(motions):
-        motions = canonical_quaternions(motions)
+        if inputs is None:
+            raise ValueError(
+                "quaternion motions (N, T, J, 4) need the data's EvaluatorInput (inputs=...), which reads "
+                "the informative joints only"
+            )
+        motions = inputs(motions)  # (N, T, J', 3)
     values = motions.flatten(2).float()  # (N, T, V)
     # Frame-to-frame changes as features of their own: freezing or jitter is then one
     # feature away instead of something the GRU must learn to difference.
@@ -220,6 +230,30 @@ def stratified_split(
     return torch.cat(train).sort().values, torch.cat(held_out).sort().values
 
 
+def grouped_split(
+    labels: torch.Tensor, groups: torch.Tensor, held_out_fraction: float, seed: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(train indices, held-out indices): whole groups held out, in a seeded order, until the fraction is reached.
+
+    Every class must end up on both sides of the split.
+    """
+    if groups.shape != labels.shape:
+        raise ValueError(f"{len(groups)} group ids for {len(labels)} motions; give one per motion, real ones first")
+    ids, members = groups.unique(return_inverse=True)
+    order = torch.randperm(len(ids), generator=torch.Generator().manual_seed(seed))
+    sizes = torch.bincount(members, minlength=len(ids))[order]
+    n_groups = int((sizes.cumsum(0) < held_out_fraction * len(labels)).sum()) + 1
+    held = torch.isin(members, order[:n_groups])
+    train_idx, held_idx = torch.nonzero(~held).squeeze(1), torch.nonzero(held).squeeze(1)
+    for value in labels.unique().tolist():
+        if not ((labels[train_idx] == value).any() and (labels[held_idx] == value).any()):
+            raise ValueError(
+                f"holding out {n_groups} of {len(ids)} groups leaves class {value} on one side of the split only; "
+                "give more, smaller groups"
+            )
+    return train_idx, held_idx
+
+
 def real_motions(
     datamodule: MotionDataModule, n: int, n_frames: int, seed: int, split: str = "train"
 ) -> torch.Tensor:
@@ -248,6 +282,8 @@ def train_quality_classifier(
     overwrite: bool = False,
     device: str | torch.device = "cpu",
     progress: bool = True,
+    inputs: EvaluatorInput | None = None,
+    groups: torch.Tensor | Sequence[int] | None = None,
 ) -> tuple[QualityClassifier, dict]:
     """Train the real-vs-generated classifier; returns it and its metadata (see the module docstring).
 
@@ -259,6 +295,9 @@ def train_quality_classifier(
         checkpoint_names: a name per generated tensor, recorded in the metadata.
         output_dir: where to write model.pt, metadata.json and curve.csv (None: nowhere);
             an existing folder is an error unless `overwrite`.
+        inputs: converts quaternion motions (N, T, J, 4); needed for them, kept in the classifier.
+        groups: (2N,) a group id per motion, the real ones first, then the generated ones in
+            order: whole groups are held out (None: a stratified split of single motions).
     Returns:
         (classifier, metadata) with metadata["held_out_accuracy"] and metadata["quality"].
     """
@@ -286,15 +325,25 @@ def train_quality_classifier(
         raise ValueError(f"epochs={epochs}; expected at least 1")
 
     x = torch.cat((real, generated)).float()  # (2N, T, ...)
+    if is_quaternion_sequence(x):
+        if inputs is None:
+            raise ValueError("quaternion motions need inputs=EvaluatorInput(skeleton, constants) of the data")
+        x = inputs(x)  # (2N, T, J', 3), once rather than every epoch
     y = torch.cat((torch.full((len(real),), REAL), torch.full((len(generated),), GENERATED)))
-    train_idx, held_idx = stratified_split(y, held_out_fraction, seed)
+    if groups is None:
+        train_idx, held_idx = stratified_split(y, held_out_fraction, seed)
+    else:
+        groups = torch.as_tensor(groups, dtype=torch.long)
+        train_idx, held_idx = grouped_split(y, groups, held_out_fraction, seed)
     if len(train_idx) == 0 or len(held_idx) == 0:
         raise ValueError(
             f"{len(x)} motions are too few for a held-out fraction of {held_out_fraction}"
         )
     with seeded(seed):
         flat = motion_features(x[train_idx]).flatten(0, 1)  # (N_train T, D)
-        classifier = QualityClassifier(flat.shape[-1], config.hidden_size, config.n_layers)
+        classifier = QualityClassifier(
+            flat.shape[-1], config.hidden_size, config.n_layers, None if inputs is None else inputs.to_dict()
+        )
         # Constant features (e.g. an aligned root) must not divide by zero.
         classifier.feature_mean.copy_(flat.mean(0))
         classifier.feature_std.copy_(flat.std(0).clamp_min(1e-6))
@@ -328,10 +377,11 @@ def train_quality_classifier(
         "input": {
             "shape": list(real.shape[1:]),
             "features_per_frame": classifier.n_features,
-            "representation": "quaternions, canonical signs"
-            if is_quaternion_sequence(real)
-            else "as given",
+            **(inputs.describe() if inputs is not None else {"representation": "as given"}),
         },
+        "held_out_split": "stratified, single motions" if groups is None else (
+            f"whole groups: {len(groups[held_idx].unique())} of {len(groups.unique())} held out"
+        ),
         "n_real": len(real),
         "n_generated": len(generated),
         "n_train": len(train_idx),
@@ -399,12 +449,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--generated", nargs="+", required=True,
                         help="one file per training checkpoint, each with generated motions (N_k, T, J, 4)")  # fmt: skip
-    real = parser.add_mutually_exclusive_group(required=True)
-    real.add_argument("--real", help="a file of real motions (N, T, ...)")
-    real.add_argument(
+    parser.add_argument("--real", help="a file of real motions (N, T, ...); default: drawn from --dataset")
+    parser.add_argument(
         "--dataset",
         choices=("h36m", "cmu", "synthetic"),
-        help="draw the real motions from this dataset",
+        help="the motions' dataset: its skeleton and constant rotations convert quaternions (needed for them), "
+        "and without --real the real motions are drawn from it",
     )
     parser.add_argument(
         "--source", default=None, help="with --dataset: the release's zip, folder or URL"
@@ -435,6 +485,8 @@ def main(argv: list[str] | None = None) -> int:
     from stochmotion.data.readers import DataFormatError
     from stochmotion.data.sources import DataSourceError
 
+    if args.real is None and args.dataset is None:
+        parser.error("give --real (a file of real motions) or --dataset (draw them from a dataset), or both")
     try:
         config = QUALITY_SCALES[args.scale]
         if args.n_per_class is not None:
@@ -450,20 +502,23 @@ def main(argv: list[str] | None = None) -> int:
         if n < len(generated):
             keep = random_indices(len(generated), n, args.seed)
             generated, origin = generated[keep], origin[keep]
-        if real is None:
+        inputs = None
+        if args.dataset is not None:
             datamodule = MotionDataModule(
                 dataset=args.dataset,
                 source=args.source,
                 cache_dir=args.cache_dir,
                 n_predicted=generated.shape[1],
             )
+            inputs = evaluator_input(datamodule)
+        if real is None:
             real = real_motions(datamodule, n, generated.shape[1], args.seed + 1, args.split)
         elif n < len(real):
             real = real[random_indices(len(real), n, args.seed + 1)]
         per_checkpoint = [generated[origin == k] for k in range(len(names))]
         _, metadata = train_quality_classifier(
             real, per_checkpoint, args.seed, args.epochs, args.held_out_fraction, config, names,
-            args.out, args.overwrite, args.device,
+            args.out, args.overwrite, args.device, inputs=inputs,
         )  # fmt: skip
     except (
         ValueError,

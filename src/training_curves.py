@@ -101,15 +101,18 @@ def curve_point(model, observed: torch.Tensor, steps: int, k: int, seed: int = 0
     }
 
 
-def checkpoint_quality(model, observed: torch.Tensor, future: torch.Tensor, epochs: int, seed: int = 0) -> float:
-    """Quality (SPEC 5) of one checkpoint: one generated future per condition against the true ones."""
+def checkpoint_quality(model, observed: torch.Tensor, future: torch.Tensor, epochs: int, inputs, seed: int = 0) -> float:
+    """Quality (SPEC 5) of one checkpoint: one generated future per condition against the true ones.
+
+    `inputs`: the data's `EvaluatorInput`, through which the classifier reads both classes.
+    """
     from stochmotion.quality_classifier import QualityClassifierConfig, train_quality_classifier
 
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         generated = model.sample(observed, 1, future.shape[1]).quaternions[:, 0].float()  # (N, T, J, 4)
     config = QualityClassifierConfig(n_per_class=len(future), epochs=epochs)
-    _, metadata = train_quality_classifier(future.float(), generated, seed=seed, config=config, progress=False)
+    _, metadata = train_quality_classifier(future.float(), generated, seed=seed, config=config, progress=False, inputs=inputs)
     return float(metadata["quality"])
 
 
@@ -216,7 +219,10 @@ def curves_from_checkpoints(run_dir: Path, n_conditions: int = 50, k: int = 50, 
     datamodule = instantiate(cfg.data, _convert_="all")
     observed, future = validation_conditions(datamodule, n_conditions)
     if quality:
+        from stochmotion.evaluator_inputs import evaluator_input
+
         quality_observed, quality_future = validation_conditions(datamodule, quality_n)
+        inputs = evaluator_input(datamodule)
     path = run_dir / CURVES_FILE
     rows = read_curves(path)
     for checkpoint in checkpoints:
@@ -230,7 +236,7 @@ def curves_from_checkpoints(run_dir: Path, n_conditions: int = 50, k: int = 50, 
         if todo_point:
             row.update(curve_point(model, observed, future.shape[1], k, seed), source="checkpoint")
         if todo_quality:
-            row["quality"] = checkpoint_quality(model, quality_observed, quality_future, quality_epochs, seed)
+            row["quality"] = checkpoint_quality(model, quality_observed, quality_future, quality_epochs, inputs, seed)
         row.update(step=step, checkpoint=str(checkpoint))
         rows[step] = row
         write_curves(path, rows)  # after every checkpoint, so an interruption keeps what was done

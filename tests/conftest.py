@@ -88,6 +88,21 @@ def small_h36m(tmp_path) -> Path:
 
 
 @pytest.fixture
+def release_module(small_h36m, tmp_path):
+    """A data module on the small release (S5 its test subject), set up; windows of 16 + 30 frames."""
+    import warnings
+
+    from stochmotion.data.datamodule import MotionDataModule
+
+    module = MotionDataModule(dataset="h36m", source=str(small_h36m), cache_dir=str(tmp_path / "cache"),
+                              n_observed=16, n_predicted=30, val_fraction=0.3)  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        module.setup("fit")
+    return module
+
+
+@pytest.fixture
 def one_thread():
     """One torch thread: much faster than two for small models on a shared 2-core machine."""
     import torch

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -10,7 +11,8 @@ import torch
 
 from stochmotion import action_classifier as ac
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.skeleton import CMU_SKELETON, H36M_POSITION_JOINTS, H36M_SKELETON
+from stochmotion.evaluator_inputs import evaluator_input
+from stochmotion.skeleton import H36M_SKELETON
 
 # Small widths: the behaviour under test does not depend on them.
 TINY = dict(channels=(8, 16, 8, 16, 16, 32), hidden=32, dropout=0.1, batch_size=32, lr=3e-3)
@@ -46,29 +48,21 @@ def test_hcn_forward_shapes(n_frames, n_joints):
         network(torch.randn(3, n_frames + 1, n_joints, 3))
 
 
-def test_classifier_takes_whole_skeleton_or_subset():
-    joints = ac.classifier_joints(H36M_SKELETON)
-    assert joints == H36M_POSITION_JOINTS
+def test_classifier_takes_quaternions_or_converted_positions(synthetic_datamodule):
+    inputs = evaluator_input(synthetic_datamodule)
     classifier = ac.ActionClassifier(
-        ac.ActionClassifierConfig(**TINY), ["a", "b", "c"], len(joints), joints, 32
+        ac.ActionClassifierConfig(**TINY), ["a", "b", "c"], len(inputs.joints), inputs.to_dict()
     )
     quat = torch.nn.functional.normalize(torch.randn(4, 60, 32, 4), dim=-1)
-    positions = ac.clip_positions(quat, H36M_SKELETON)  # (4, 60, 32, 3)
-    assert (
-        positions.shape == (4, 60, 32, 3) and positions[:, :, 0].abs().max() == 0
-    )  # root at the origin
-    whole, subset = (
-        classifier.predict_proba(positions),
-        classifier.predict_proba(positions[:, :, list(joints)]),
-    )
-    assert whole.shape == (4, 3) and torch.allclose(whole, subset)
-    assert torch.allclose(whole.sum(-1), torch.ones(4))
-
-
-def test_cmu_joint_subset_skips_joints_on_their_parent():
-    joints = ac.classifier_joints(CMU_SKELETON)
-    lengths = CMU_SKELETON.bone_lengths()
-    assert joints[0] == 0 and len(joints) == 28 and all(lengths[j] > 0 for j in joints[1:])
+    positions = inputs(quat)  # (4, 60, J', 3)
+    from_quat, from_positions = classifier.predict_proba(quat), classifier.predict_proba(positions)
+    assert from_quat.shape == (4, 3) and torch.equal(from_quat, from_positions)
+    assert torch.allclose(from_quat.sum(-1), torch.ones(4))
+    bare = ac.ActionClassifier(ac.ActionClassifierConfig(**TINY), ["a", "b"], len(inputs.joints))
+    with pytest.raises(ValueError, match="no input conversion"):
+        bare.predict_proba(quat)
+    with pytest.raises(AssertionError, match="expected"):  # positions on the whole skeleton
+        classifier.predict_proba(H36M_SKELETON.forward_kinematics(quat))
 
 
 def test_learns_a_separable_toy_problem_and_seeding():
@@ -180,7 +174,8 @@ def test_cache_folder_and_metadata(cached, synthetic_datamodule):
     )
     assert sum(metadata["windows"]["train"]["per_class"].values()) == 200
     assert metadata["data"]["dataset"] == "synthetic" and metadata["wall_time_s"] > 0
-    assert metadata["joints"] == list(H36M_POSITION_JOINTS)
+    assert metadata["joints"] == list(evaluator_input(synthetic_datamodule).joints)
+    assert metadata["input"]["constant_joints"] == list(synthetic_datamodule.constants.joints)
     lines = (directory / "curve.csv").read_text().splitlines()
     assert lines[0] == ",".join(ac.CURVE_COLUMNS) and len(lines) == 1 + SYNTHETIC_CONFIG.epochs
 
@@ -201,8 +196,7 @@ def test_second_load_uses_the_cache(cached, synthetic_datamodule, monkeypatch):
     )
     assert loaded.metadata["held_out_accuracy"] == classifier.metadata["held_out_accuracy"]
     clips = torch.nn.functional.normalize(torch.randn(2, 60, 32, 4), dim=-1)
-    positions = ac.clip_positions(clips, H36M_SKELETON)
-    assert torch.allclose(loaded.predict_proba(positions), classifier.predict_proba(positions))
+    assert torch.allclose(loaded.predict_proba(clips), classifier.predict_proba(clips))
     # A different seed (or config) is another classifier: it would train.
     with pytest.raises(AssertionError, match="should have been loaded"):
         ac.load_or_train(
@@ -218,6 +212,14 @@ def test_cache_key_depends_on_seed_config_labels_and_data(synthetic_datamodule):
     assert key != ac.cache_key(identity, ac.ActionClassifierConfig(), 0, "mode")
     assert key != ac.cache_key(identity, SYNTHETIC_CONFIG, 0, "action")
     assert key != ac.cache_key({**identity, "synthetic": {"seed": 5}}, SYNTHETIC_CONFIG, 0, "mode")
+
+
+def test_cache_key_is_not_that_of_the_first_format(synthetic_datamodule):
+    """Format 1 read other joints: its cached classifiers must never be loaded again."""
+    identity = ac.data_identity(synthetic_datamodule)
+    first = {"version": 1, "data": identity, "config": SYNTHETIC_CONFIG.to_dict(), "seed": 0, "labels": "mode"}
+    first_key = hashlib.sha256(json.dumps(first, sort_keys=True).encode()).hexdigest()[:16]
+    assert ac.cache_key(identity, SYNTHETIC_CONFIG, 0, "mode") != first_key
 
 
 def test_label_source_errors(synthetic_datamodule, tmp_path):

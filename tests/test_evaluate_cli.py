@@ -89,3 +89,15 @@ def test_run_dir_that_is_not_a_run_and_a_truncated_checkpoint_are_clear_errors(d
     result = evaluate(f"run_dir={run}", f"checkpoint={best}")
     assert result.returncode == 1 and "best.ckpt: not a readable checkpoint" in result.stderr
     assert not (run / "eval" / "metrics.json").exists()
+
+
+def test_real_motion_gives_the_zero_velocity_schema_with_the_true_futures(small_h36m, tmp_path):
+    common = ["data=h36m", f"data.source={small_h36m}", f"data.cache_dir={tmp_path / 'c'}", "k=3", "n_conditions=5"]
+    for baseline in ("real_motion", "zero_velocity"):
+        assert evaluate(f"baseline={baseline}", *common, f"hydra.run.dir={tmp_path / baseline}").returncode == 0
+    real, zero = (json.loads((tmp_path / b / "metrics.json").read_text()) for b in ("real_motion", "zero_velocity"))
+    assert set(real) == set(zero) and real["method"] == "real_motion"
+    assert real["ade"] == real["fde"] == 0 < zero["ade"]
+    samples = np.load(tmp_path / "real_motion" / "samples.npz")
+    assert np.array_equal(samples["pred_quat"][:, 0], samples["gt_quat"])
+    assert all(errors["80"] < 1e-5 for errors in real["euler_error"].values())

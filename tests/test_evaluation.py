@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
+from stochmotion import quality_classifier
+from stochmotion.baselines.real_motion import RealMotion
 from stochmotion.baselines.zero_velocity import ZeroVelocity
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluation import BaselineMethod, EvaluationOptions, evaluate_method, write_outputs
+from stochmotion.evaluation import (
+    BaselineMethod,
+    EvaluationOptions,
+    build_conditions,
+    evaluate_method,
+    quality_hook,
+    write_outputs,
+)
+from stochmotion.evaluator_inputs import evaluator_input
 from stochmotion.geometry import quat_normalize
 from stochmotion.skeleton import H36M_POSITION_JOINTS
 
@@ -77,16 +87,6 @@ def np_best_of_k_euler(pred: np.ndarray, gt: np.ndarray, reference: np.ndarray) 
 # ----------------------------------------------------------------------------- tests
 
 
-@pytest.fixture
-def release_module(small_h36m, tmp_path):
-    module = MotionDataModule(dataset="h36m", source=str(small_h36m), cache_dir=str(tmp_path / "cache"),
-                              n_observed=16, n_predicted=30, val_fraction=0.3)  # fmt: skip
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        module.setup("fit")
-    return module
-
-
 def test_metrics_are_recomputed_from_samples_npz_with_numpy(release_module, tmp_path):
     options = EvaluationOptions(k=6, n_conditions=8, stride=5, euler_k=5, inception=False, quality=False)
     metrics, samples = evaluate_method(BaselineMethod(JitteredZeroVelocity()), release_module, options)
@@ -144,3 +144,51 @@ def test_synthetic_evaluation_reports_mode_coverage():
     assert metrics["mode_coverage"] == pytest.approx(0.2)
     assert samples["pred_mode"].shape == (20, 5) and (samples["pred_mode"] == samples["pred_mode"][:, :1]).all()
     assert 0 <= metrics["mode_divergence"] <= 1
+
+
+# ----------------------------------------------------------------------------- Quality
+
+
+def locate(motion: torch.Tensor, sequences: dict[str, torch.Tensor]) -> tuple[str, int]:
+    """(sequence, first frame) where `motion` (T, J, 4) occurs in the test sequences, up to each joint's sign."""
+    for key, sequence in sequences.items():
+        for start in range(len(sequence) - len(motion) + 1):
+            if torch.allclose((sequence[start : start + len(motion)] * motion).sum(-1).abs(), torch.ones(()), atol=1e-6):
+                return key, start
+    raise AssertionError("motion not found in the test sequences")
+
+
+def quality_of(method, module: MotionDataModule, tmp_path, quality_n: int) -> tuple[float, dict]:
+    cfg = OmegaConf.create({"quality_n": quality_n})
+    hook = quality_hook([(method.name, method)], tmp_path / method.name, cfg, module)
+    return hook(build_conditions(module, n_conditions=4, stride=5))
+
+
+def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_class(release_module, tmp_path, monkeypatch):
+    seen = {}
+
+    def capture(real, generated, **options):
+        seen.update(real=real, generated=generated, **options)
+        return None, {"quality": 0.5, "held_out_split": "captured"}
+
+    monkeypatch.setattr(quality_classifier, "train_quality_classifier", capture)
+    method = BaselineMethod(RealMotion(release_module))
+    quality_of(method, release_module, tmp_path, quality_n=60)
+    sequences = build_conditions(release_module, n_conditions=4, stride=5).sequences
+    t, horizon = release_module.n_observed, release_module.n_predicted
+    real = [locate(motion, sequences) for motion in seen["real"]]
+    generated = [locate(motion, sequences) for motion in seen["generated"][0]]
+    assert len(real) == len(generated) == 60 and len(seen["groups"]) == 120
+    real_frames = {(key, f) for key, start in real for f in range(start, start + horizon)}
+    # the conditions' whole windows (observed and future frames) miss every real-class future
+    assert not any((key, f) in real_frames for key, start in generated for f in range(start - t, start + horizon))
+    assert seen["inputs"].joints == evaluator_input(release_module).joints
+
+
+def test_quality_of_real_motion_is_near_one_half_and_of_zero_velocity_far_lower(tmp_path, one_thread):
+    module = MotionDataModule(dataset="synthetic", synthetic={"n_train": 50, "n_val": 10, "n_test": 400})
+    real, _ = quality_of(BaselineMethod(RealMotion(module)), module, tmp_path, quality_n=200)
+    zero, _ = quality_of(BaselineMethod(ZeroVelocity()), module, tmp_path, quality_n=200)
+    # Over Quality seeds 0-5 real motion gave 0.44-0.58 here: whole block pairs held out leave no
+    # neighbour to recognise (holding out single windows instead gave 0.05 on Human3.6M).
+    assert abs(real - 0.5) < 0.15 and zero < 0.1

@@ -72,13 +72,37 @@ def test_stratified_split():
     assert torch.equal(held_out, qc.stratified_split(labels, 0.2, seed=0)[1])
 
 
-def test_quaternion_signs_are_canonical():
-    quat = torch.nn.functional.normalize(torch.randn(6, 10, 5, 4), dim=-1)
-    flipped = quat * torch.where(torch.rand(6, 10, 5, 1) < 0.5, -1.0, 1.0)
-    features = qc.motion_features(quat)
-    assert features.shape == (6, 10, 40)
-    assert torch.allclose(features, qc.motion_features(flipped))
-    assert (features[..., :20].unflatten(-1, (5, 4))[:, 0, :, 0] >= 0).all()
+def test_grouped_split_holds_out_whole_groups():
+    labels = torch.tensor([1] * 40 + [0] * 40)
+    groups = torch.arange(80) // 4 % 10  # ten groups, each with real and generated motions
+    train, held_out = qc.grouped_split(labels, groups, 0.2, seed=0)
+    assert sorted(torch.cat((train, held_out)).tolist()) == list(range(80))
+    assert not set(groups[train].tolist()) & set(groups[held_out].tolist())
+    assert len(held_out) == 16 and set(labels[held_out].tolist()) == {0, 1}
+    assert not torch.equal(held_out, qc.grouped_split(labels, groups, 0.2, seed=1)[1])
+    with pytest.raises(ValueError, match="one side of the split"):
+        qc.grouped_split(labels, torch.arange(80) // 40, 0.2, seed=0)  # a group per class
+    with pytest.raises(ValueError, match="one per motion"):
+        qc.grouped_split(labels, groups[:10], 0.2, seed=0)
+
+
+def test_quaternions_are_read_through_the_evaluator_input():
+    from stochmotion.data.datamodule import MotionDataModule
+    from stochmotion.evaluator_inputs import evaluator_input
+
+    inputs = evaluator_input(MotionDataModule(dataset="synthetic", synthetic={"n_train": 20, "n_val": 5, "n_test": 5}))
+    quat = torch.nn.functional.normalize(torch.randn(6, 10, 32, 4), dim=-1)
+    flipped = quat * torch.where(torch.rand(6, 10, 32, 1) < 0.5, -1.0, 1.0)
+    features = qc.motion_features(quat, inputs)
+    assert features.shape == (6, 10, 6 * len(inputs.joints))
+    assert torch.equal(features, qc.motion_features(flipped, inputs))
+    with pytest.raises(ValueError, match="need the data's EvaluatorInput"):
+        qc.motion_features(quat)
+    with pytest.raises(ValueError, match="need inputs=EvaluatorInput"):
+        qc.train_quality_classifier(quat, flipped, config=CONFIG, progress=False)
+    _, metadata = qc.train_quality_classifier(quat, flipped, config=qc.QualityClassifierConfig(hidden_size=4, epochs=1),
+                                              inputs=inputs, held_out_fraction=0.5, progress=False)  # fmt: skip
+    assert metadata["input"]["joints"] == list(inputs.joints) and metadata["input"]["features_per_frame"] == 6 * len(inputs.joints)
 
 
 def test_output_folder_and_reload(tmp_path):
@@ -122,6 +146,10 @@ def test_cli(tmp_path, capsys):
     assert qc.main(["--real", str(tmp_path / "missing.pt"), "--generated", str(tmp_path / "step1.npy"),
                     "--out", str(tmp_path / "o2")]) == 1  # fmt: skip
     assert "no such file" in capsys.readouterr().err
+    np.save(tmp_path / "quat.npy", torch.nn.functional.normalize(torch.randn(4, 6, 32, 4), dim=-1).numpy())
+    assert qc.main(["--real", str(tmp_path / "quat.npy"), "--generated", str(tmp_path / "quat.npy"),
+                    "--out", str(tmp_path / "o3")]) == 1  # fmt: skip
+    assert "need inputs=EvaluatorInput" in capsys.readouterr().err
 
 
 def test_real_motions_from_a_data_module():
