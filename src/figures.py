@@ -36,7 +36,7 @@ SIDE_COLOURS = {-1: "#c0392b", 0: "#555555", 1: "#2c6fbb"}
 METHOD_LABELS = {
     "yan": "Yan et al. (concatenation)", "walker": "Walker et al. (per-step noise)",
     "barsoum": "Barsoum et al. (additive noise)", "mixmatch": "Mix-and-Match",
-    "none": "Deterministic GRU", "zero_velocity": "Zero-velocity",
+    "none": "Deterministic GRU", "zero_velocity": "Zero-velocity", "real_motion": "Real motion",
 }  # fmt: skip
 METHOD_COLOURS = {"yan": "#1f77b4", "walker": "#2ca02c", "barsoum": "#ff7f0e", "mixmatch": "#d62728", "none": "#7f7f7f"}
 

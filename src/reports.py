@@ -333,6 +333,9 @@ class TableSpec:
     rows: tuple[str, ...]  # methods, computed
     groups: tuple[Group, ...]
     literature_metric: str = "column"  # how literature rows address a column: by the column key
+    # Computed rows that are not methods but what a metric gives real motion and the simplest
+    # predictor (Table 1's Quality must be about 0.5 for real motion, far lower for zero velocity).
+    references: tuple[str, ...] = ()
 
 
 def table1_spec() -> TableSpec:
@@ -344,8 +347,10 @@ def table1_spec() -> TableSpec:
         "Diversity in the model's output space (higher: more diverse), Quality = 1 - held-out accuracy of a "
         "real-vs-generated classifier (0.5: indistinguishable), conditional Inception Score (IS), test ELBO "
         "(reconstruction + KL, lower is better) with its KL, and the training KL at the end of training (Tr KL); "
-        "SPEC 5.",
+        "SPEC 5. Reference rows, computed by the same code: real test motion offered as a method's samples "
+        "(`baseline=real_motion`; its Quality must be about 0.5) and the zero-velocity baseline.",
         STOCHASTIC, tuple(Group(d, DATASET_LABELS[d], d, columns) for d in ("h36m", "cmu")),
+        references=("real_motion", "zero_velocity"),
     )  # fmt: skip
 
 
@@ -448,8 +453,9 @@ def literature_notes(spec: TableSpec, literature: Sequence[dict]) -> list[str]:
 
 def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> list[Row]:
     rows = []
-    for method in spec.rows:
-        row = Row(method, method_label(method), "computed", {})
+    for method in (*spec.rows, *spec.references):
+        label = method_label(method) + (" (reference)" if method in spec.references else "")
+        row = Row(method, label, "computed", {})
         for group in spec.groups:
             usable, problems = select(results, method, group.dataset, setting)
             for column in group.columns:

@@ -334,3 +334,18 @@ def test_table1_says_the_paper_s_elbo_and_diversity_are_not_in_our_units(runs, t
     assert "Reported rows:" in (tmp_path / "out" / "table1.tex").read_text()
     assert main(["--runs", str(runs), "--out", str(tmp_path / "none"), "--no-figures", "--literature", ""]) == 0
     assert "Reported rows:" not in (tmp_path / "none" / "table1.md").read_text()  # no reported rows, no note on them
+
+
+def test_table1_shows_real_motion_and_zero_velocity_as_reference_rows(runs, tmp_path):
+    real = runs / "h36m_real_motion"
+    real.mkdir()
+    (real / "metrics.json").write_text(json.dumps(eval_metrics("real_motion", "h36m", diversity=0.0, quality=0.49)))
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    table = pd.read_csv(tmp_path / "out" / "table1.csv").set_index("method")
+    assert table.loc["real_motion", "label"] == "Real motion (reference)"
+    assert table.loc["zero_velocity", "label"] == "Zero-velocity (reference)"
+    assert table.loc["real_motion", "h36m/quality"] == pytest.approx(0.49)
+    assert table.loc["zero_velocity", "h36m/quality"] == pytest.approx(0.4)
+    assert table.loc["real_motion", "cmu/quality/status"] == "missing"  # no CMU evaluation of it
+    markdown = (tmp_path / "out" / "table1.md").read_text()
+    assert "| Real motion (reference) | 0.000 | 0.490 |" in markdown and "h36m_real_motion" in markdown
