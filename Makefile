@@ -25,7 +25,7 @@ REPRODUCE_SCALE ?= cpu_small
 REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
 .PHONY: install train test data tables bench lint clean
-.PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu
+.PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
 
 install: $(STAMP)
 
@@ -61,6 +61,11 @@ sweep-table2 sweep-table3: sweep-table23
 reproduce-cpu: $(STAMP)
 	$(PY) -m stochmotion.reproduce --scale $(REPRODUCE_SCALE) --dataset $(REPRODUCE_DATASET) \
 		--runs $(RUNS)/$(REPRODUCE_SCALE) --out $(OUT)/$(REPRODUCE_SCALE) $(ARGS)
+
+# make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
+reproduce-cpu-long: $(STAMP)
+	$(PY) -m stochmotion.reproduce --scale cpu_long --dataset h36m --methods $(or $(METHODS),yan,mixmatch) \
+		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) --runs $(RUNS)/cpu_long --out $(OUT)/cpu_long $(ARGS)
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out $(OUT)/bench.json

@@ -3,16 +3,23 @@
     make reproduce-cpu                      # both datasets, about 70 minutes on 2 cores
     make reproduce-cpu DATASET=h36m         # one part; run DATASET=cmu later
     python -m stochmotion.reproduce --dataset h36m --methods mixmatch,none
+    python -m stochmotion.reproduce --scale cpu_long --dataset h36m --methods yan,mixmatch --jobs 2
 
-For each dataset the reproduction evaluates the zero-velocity baseline and, for each method
+For each dataset the reproduction evaluates the baselines (zero velocity, and real motion as the
+Quality metric's reference row) and, for each method
 (the four stochastic schemes and the deterministic GRU), trains one run, evaluates it and, for
 the stochastic schemes on Human3.6M (`--curves-on`), records the Fig. 5-6 curves: the
 training_curves callback during training, then the Quality of every periodic checkpoint. Every step is a plain `train.py` / `evaluate.py` /
 `python -m stochmotion.training_curves` command, printed before it runs. Then it writes the
 tables and figures (`python -m stochmotion.reports`) and a record of the reproduction.
 
+A scale with several settings (`Scale.settings`, e.g. cpu_long: two teacher-forcing lengths)
+trains every method under each of them, in `RUNS/<dataset>/<experiment>/<method>-seed<seed>/`;
+the report gives one table per setting. `--jobs N` trains N runs at a time, each with its share
+of the cores (`OMP_NUM_THREADS`); evaluations run one at a time.
+
 Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` and
-`RUNS/<dataset>/zero_velocity/`, and a step whose output exists is not redone. An
+`RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. An
 interrupted training run continues from its last.ckpt (`train.py resume=`); one that left no
 checkpoint is moved aside (`<dir>.attempt-<time>`) and started again. A failed step is
 recorded and the others go on; the exit status is non-zero if any failed.
@@ -35,9 +42,11 @@ import shlex
 import shutil
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from stochmotion.files import shown, shown_in
@@ -50,20 +59,23 @@ from stochmotion.sweeps import (
     evaluate_command,
     quoted,
     run,
+    thread_env,
 )
 
 DATASETS = ("h36m", "cmu")
 METHODS = (*STOCHASTIC, "none")
+BASELINES = ("zero_velocity", "real_motion")  # conf/baseline/*.yaml
 LOG_FILE = "reproduction_log.jsonl"
 BUDGET_MIN = 150.0
 
 
-def run_dir(runs: Path, dataset: str, method: str, seed: int) -> Path:
-    return runs / dataset / f"{method}-seed{seed}"
+def run_dir(runs: Path, dataset: str, method: str, seed: int, setting: str | None = None) -> Path:
+    """Where a method's run lives; below its setting's folder for a scale with several settings."""
+    return (runs / dataset / setting if setting else runs / dataset) / f"{method}-seed{seed}"
 
 
-def baseline_dir(runs: Path, dataset: str) -> Path:
-    return runs / dataset / "zero_velocity"
+def baseline_dir(runs: Path, dataset: str, baseline: str = "zero_velocity") -> Path:
+    return runs / dataset / baseline
 
 
 # ------------------------------------------------------------------------------ facts
@@ -104,8 +116,10 @@ class Reproduction:
 
     def __init__(self, scale: Scale, runs: Path, out: Path, seed: int = 0, sources: dict | None = None,
                  train_args: tuple = (), eval_args: tuple = (), curves: bool = True, dry_run: bool = False,
-                 report_args: tuple = (), curves_on: tuple = ("h36m",)):  # fmt: skip
+                 report_args: tuple = (), curves_on: tuple = ("h36m",), jobs: int = 1):  # fmt: skip
         self.scale, self.runs, self.out, self.seed = scale, runs, out, seed
+        self.jobs = max(1, jobs)
+        self._log_lock = threading.Lock()
         self.sources = sources or {}
         self.train_args, self.eval_args, self.curves, self.dry_run = train_args, eval_args, curves, dry_run
         self.report_args, self.curves_on = report_args, curves_on
@@ -117,11 +131,11 @@ class Reproduction:
         if self.dry_run:
             return
         self.runs.mkdir(parents=True, exist_ok=True)
-        with open(self.runs / LOG_FILE, "a") as stream:
+        with self._log_lock, open(self.runs / LOG_FILE, "a") as stream:
             stream.write(json.dumps({"invocation": self.invocation, **entry}) + "\n")
 
-    def step(self, kind: str, dataset: str, method: str, command: list[str]) -> bool:
-        result = run(command, dry_run=self.dry_run)
+    def step(self, kind: str, dataset: str, method: str, command: list[str], env: dict | None = None) -> bool:
+        result = run(command, env, dry_run=self.dry_run)
         self.log(event="step", step=kind, dataset=dataset, method=method, command=shlex.join(command),
                  returncode=result.returncode, wall_s=round(result.wall_s, 1),
                  started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(result.started)))  # fmt: skip
@@ -133,71 +147,95 @@ class Reproduction:
     def source_overrides(self, dataset: str) -> list[str]:
         return [f"data.source={quoted(self.sources[dataset])}"] if dataset in self.sources else []
 
-    def baseline(self, dataset: str) -> None:
-        out = baseline_dir(self.runs, dataset)
+    def baseline(self, dataset: str, baseline: str) -> None:
+        out = baseline_dir(self.runs, dataset, baseline)
         if (out / "metrics.json").is_file():
             print(f"= {out}: evaluated already")
             return
         overrides = [*self.source_overrides(dataset), *self.eval_args, *(["overwrite=true"] if out.exists() else [])]
-        self.step("baseline", dataset, "zero_velocity", baseline_command("zero_velocity", dataset, out, self.scale, overrides))
+        self.step("baseline", dataset, baseline, baseline_command(baseline, dataset, out, self.scale, overrides))
 
     def wants_curves(self, dataset: str, method: str) -> bool:
         return self.curves and method in STOCHASTIC and dataset in self.curves_on
 
-    def train_command(self, dataset: str, method: str, directory: Path) -> list[str]:
+    def settings(self) -> tuple[str | None, ...]:
+        """The experiments trained side by side (None: the scale's own, in the flat layout)."""
+        return self.scale.settings or (None,)
+
+    def run_dir(self, dataset: str, method: str, setting: str | None) -> Path:
+        return run_dir(self.runs, dataset, method, self.seed, setting)
+
+    @staticmethod
+    def label(method: str, setting: str | None) -> str:
+        return f"{setting}/{method}" if setting else method
+
+    def train_command(self, dataset: str, method: str, directory: Path, setting: str | None = None) -> list[str]:
         curves = self.wants_curves(dataset, method)
         return [
-            sys.executable, "train.py", f"experiment={self.scale.experiment}", f"data={dataset}",
+            sys.executable, "train.py", f"experiment={setting or self.scale.experiment}", f"data={dataset}",
             f"conditioning={method}", f"seed={self.seed}", f"hydra.run.dir={quoted(directory)}",
             *(["callbacks=[default,training_curves]", *self.scale.curves_train] if curves else []),
             *self.scale.train, *self.source_overrides(dataset), *self.train_args,
         ]  # fmt: skip
 
-    def train(self, dataset: str, method: str) -> bool:
+    def train(self, dataset: str, method: str, setting: str | None = None, env: dict | None = None) -> bool:
         from stochmotion.reports import training_status
 
-        directory = run_dir(self.runs, dataset, method, self.seed)
+        directory = self.run_dir(dataset, method, setting)
+        label = self.label(method, setting)
         status = training_status(directory)["status"] if directory.exists() else "absent"
         if status == "finished":
             print(f"= {directory}: trained already")
             return True
         if status != "absent" and (directory / "checkpoints" / "last.ckpt").is_file():
             command = [sys.executable, "train.py", f"resume={quoted(directory)}"]
-            return self.step("resume", dataset, method, command)
+            return self.step("resume", dataset, label, command, env)
         if status != "absent" and not self.dry_run:
             aside = directory.with_name(f"{directory.name}.attempt-{time.strftime('%Y%m%d-%H%M%S')}")
             shutil.move(directory, aside)
             print(f"= {directory}: {status} without a checkpoint, moved to {aside}")
-        return self.step("train", dataset, method, self.train_command(dataset, method, directory))
+        return self.step("train", dataset, label, self.train_command(dataset, method, directory, setting), env)
 
-    def evaluate(self, dataset: str, method: str) -> None:
-        directory = run_dir(self.runs, dataset, method, self.seed)
+    def evaluate(self, dataset: str, method: str, setting: str | None = None) -> None:
+        directory = self.run_dir(dataset, method, setting)
         if (directory / "eval" / "metrics.json").is_file():
             print(f"= {directory}: evaluated already")
             return
         overrides = [*self.eval_args, *(["overwrite=true"] if (directory / "eval" / "samples.npz").exists() else [])]
-        self.step("evaluate", dataset, method, evaluate_command(directory, self.scale, overrides))
+        self.step("evaluate", dataset, self.label(method, setting), evaluate_command(directory, self.scale, overrides))
 
-    def quality_curves(self, dataset: str, method: str) -> None:
+    def quality_curves(self, dataset: str, method: str, setting: str | None = None) -> None:
         from stochmotion.training_curves import CURVES_FILE, checkpoint_step, read_curves
 
-        directory = run_dir(self.runs, dataset, method, self.seed)
+        directory = self.run_dir(dataset, method, setting)
         steps = {checkpoint_step(p) for p in (directory / "checkpoints" / "periodic").glob("*.ckpt")}
         rows = read_curves(directory / CURVES_FILE)
         if steps and all(rows.get(s, {}).get("quality") for s in steps):
             print(f"= {directory}: quality curve measured already")
             return
         command = [sys.executable, "-m", "stochmotion.training_curves", "--quality", *self.scale.curves, str(directory)]
-        self.step("curves", dataset, method, command)
+        self.step("curves", dataset, self.label(method, setting), command)
+
+    def after_training(self, dataset: str, method: str, setting: str | None) -> None:
+        self.evaluate(dataset, method, setting)
+        if self.wants_curves(dataset, method):
+            self.quality_curves(dataset, method, setting)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
-        self.baseline(dataset)
-        for method in methods:
-            trained = self.train(dataset, method)
-            if trained or self.dry_run:
-                self.evaluate(dataset, method)
-                if self.wants_curves(dataset, method):
-                    self.quality_curves(dataset, method)
+        for baseline in BASELINES:
+            self.baseline(dataset, baseline)
+        runs = [(setting, method) for setting in self.settings() for method in methods]
+        if self.jobs == 1:
+            for setting, method in runs:
+                if self.train(dataset, method, setting) or self.dry_run:
+                    self.after_training(dataset, method, setting)
+            return
+        env = thread_env(self.jobs)  # N trainings at a time, each with its share of the cores
+        with ThreadPoolExecutor(max_workers=self.jobs) as pool:
+            trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env), runs))
+        for (setting, method), done in zip(runs, trained):
+            if done or self.dry_run:
+                self.after_training(dataset, method, setting)
 
     # -- record
     def report(self) -> None:
@@ -312,6 +350,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--report-arg", action="append", default=[], help="extra python -m stochmotion.reports option")
     parser.add_argument("--no-curves", action="store_true", help="skip the Fig. 5-6 training curves")
     parser.add_argument("--curves-on", default="h36m", help="datasets whose runs get Fig. 5-6 curves (default h36m)")
+    parser.add_argument("--jobs", type=int, default=1, help="training runs at a time, the cores shared out (default 1)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
     args = parser.parse_args(argv)  # fmt: skip
     methods = tuple(m for m in args.methods.split(",") if m)
@@ -324,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out or f"reports/{args.scale}").resolve()
     reproduction = Reproduction(SCALES[args.scale], runs, out, args.seed, sources, tuple(args.train_arg),
                                 tuple(args.eval_arg), not args.no_curves, args.dry_run, tuple(args.report_arg),
-                                tuple(args.curves_on.split(",")))  # fmt: skip
+                                tuple(args.curves_on.split(",")), args.jobs)  # fmt: skip
     started = time.time()
     command = shlex.join([sys.executable, "-m", "stochmotion.reproduce", *(sys.argv[1:] if argv is None else argv)])
     reproduction.log(event="start", command=command, started=time.strftime("%Y-%m-%dT%H:%M:%S"), git=git_state(),

@@ -58,6 +58,8 @@ class Scale:
     train: tuple[str, ...] = ()  # extra train.py overrides
     curves_train: tuple[str, ...] = ()  # extra train.py overrides of the Fig. 5-6 sweep
     curves: tuple[str, ...] = ()  # python -m stochmotion.training_curves options
+    # Experiments the reproduction trains side by side, each its own table (default: `experiment`).
+    settings: tuple[str, ...] = ()
 
 
 SCALES: dict[str, Scale] = {
@@ -71,6 +73,13 @@ SCALES: dict[str, Scale] = {
         "cpu_small", "cpu_small", "0",
         evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
         curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
+    ),
+    # Human3.6M only, 20K iterations, under the two teacher-forcing lengths (conf/experiment/cpu_long*.yaml).
+    "cpu_long": Scale(
+        "cpu_long", "cpu_long", "0",
+        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
+        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
+        settings=("cpu_long", "cpu_long_short_tf"),
     ),
     # Minutes in all, for tests of the machinery: the numbers mean nothing.
     "smoke": Scale(

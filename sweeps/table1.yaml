@@ -11,7 +11,7 @@
 sweep:
   name: table1
   tables: [table1]
-  baselines: []          # evaluated, not trained, by the sweep driver
+  baselines: [real_motion, zero_velocity]  # evaluated, not trained, by the sweep driver: Quality's reference rows
   quality_curves: false  # Quality of every periodic checkpoint (Fig. 6)
 hydra:
   sweeper:

@@ -7,6 +7,7 @@ at the `smoke` scale on a small Human3.6M-format release built on the fly.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -129,7 +130,9 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     done = subprocess.run([sys.executable, "-m", "stochmotion.reproduce", *args], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
     run = reproduce.run_dir(tmp_path / "runs", "h36m", "none", 0)
-    assert (run / "eval" / "metrics.json").is_file() and (tmp_path / "runs" / "h36m" / "zero_velocity" / "metrics.json").is_file()
+    assert (run / "eval" / "metrics.json").is_file()
+    for baseline in reproduce.BASELINES:
+        assert (reproduce.baseline_dir(tmp_path / "runs", "h36m", baseline) / "metrics.json").is_file()
     assert reproduce.main([*args, "--report-arg=--no-figures"]) == 0  # everything done already: only the report
     entries = reproduce.read_log(tmp_path / "runs")
     second = [e for e in entries if e["invocation"] == entries[-1]["invocation"] and e.get("event") == "step"]
@@ -146,10 +149,24 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     # An interrupted run continues from last.ckpt; one that left no checkpoint starts again.
     steps = []
     repro = reproduce.Reproduction(SCALES["smoke"], tmp_path / "runs", tmp_path / "out")
-    repro.step = lambda kind, dataset, method, command: steps.append((kind, command)) or True
+    repro.step = lambda kind, dataset, method, command, env=None: steps.append((kind, command)) or True
     (run / "metrics.json").unlink()
     assert repro.train("h36m", "none") and steps[-1][0] == "resume" and f"resume={run}" in steps[-1][1]
     empty = reproduce.run_dir(tmp_path / "runs", "h36m", "yan", 0)
     (empty / "csv").mkdir(parents=True)
     assert repro.train("h36m", "yan") and steps[-1][0] == "train" and not empty.exists()
     assert list((tmp_path / "runs" / "h36m").glob("yan-seed0.attempt-*"))
+
+
+def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(tmp_path, capsys):
+    scale = dataclasses.replace(SCALES["smoke"], settings=("smoke", "cpu_small"))
+    reproduction = reproduce.Reproduction(scale, tmp_path / "runs", tmp_path / "out", dry_run=True, jobs=2)
+    reproduction.dataset("h36m", ("yan", "mixmatch"))
+    printed = capsys.readouterr().out.splitlines()
+    trained = [line for line in printed if " train.py " in line]
+    assert len(trained) == 4
+    for setting in scale.settings:
+        for method in ("yan", "mixmatch"):
+            directory = reproduce.run_dir(tmp_path / "runs", "h36m", method, 0, setting)
+            assert directory.parent.name == setting
+            assert any(f"experiment={setting} " in line and f"hydra.run.dir={directory}" in line for line in trained)
