@@ -23,7 +23,8 @@ inception: true       # conditional Inception Score (trains the action classifie
 quality: true         # Quality (trains a real-vs-generated classifier per evaluation)
 quality_n: 2000       # real and generated motions each (paper scale: 25000)
 quality_block_frames: null  # Quality's frame-disjoint blocks, frames (null: two windows, 2 (t + T))
-quality_seed: 0       # the Quality classifier's held-out pairs, weights and shuffling
+quality_seed: 0       # Quality: which block of each pair is real, the folds, the classifiers
+quality_folds: 5      # classifiers, each holding out one fold of the block pairs: every window held out once
 
 # Replace an existing metrics.json / samples.npz instead of refusing.
 overwrite: false

@@ -495,8 +495,9 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
     futures from one block of every block pair, as many conditions from the other block, none
     sharing a frame with a real-class window. The conditions are dealt out in turn to the
     generators (a run's periodic checkpoints and its evaluated one, or the baseline itself),
-    one future each. Whole block pairs are held out; both classes are read through the data's
-    `EvaluatorInput`, as the action classifier reads them.
+    one future each. Whole sequences are held out, each once in one of `quality_folds` folds (at
+    most one fold a sequence); both classes are read through the data's `EvaluatorInput`, as the
+    action classifier reads them.
     """
     from stochmotion.quality_classifier import train_quality_classifier
 
@@ -505,7 +506,8 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
     def compute(conditions: Conditions):
         t, horizon = conditions.obs_quat.shape[1], conditions.gt_quat.shape[1]
         lengths = {key: len(sequence) for key, sequence in conditions.sequences.items()}
-        split = quality_split(lengths, t, horizon, int(cfg.get("quality_n", 2000)), cfg.get("quality_block_frames"))
+        seed = int(cfg.get("quality_seed", 0))
+        split = quality_split(lengths, t, horizon, int(cfg.get("quality_n", 2000)), cfg.get("quality_block_frames"), seed=seed)
         n = len(split.real)
         parts = [np.arange(k, n, len(generators)) for k in range(len(generators))]
         observed = split.conditions(conditions.sequences)  # (n, t, J, 4)
@@ -516,13 +518,14 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
         groups = split.groups()
         groups = torch.cat((groups[:n], groups[n:][torch.from_numpy(np.concatenate(parts))]))
         _, metadata = train_quality_classifier(
-            split.real_futures(conditions.sequences), generated, seed=int(cfg.get("quality_seed", 0)),
+            split.real_futures(conditions.sequences), generated, seed=seed,
             checkpoint_names=[name for name, _ in generators],
             output_dir=output_dir, overwrite=bool(cfg.get("overwrite", False)), inputs=inputs, groups=groups,
+            folds=min(int(cfg.get("quality_folds", 1)), split.n_groups),
         )  # fmt: skip
         note = (f"1 - held-out accuracy of a real-vs-generated GRU classifier on {n} real test futures + {n} "
                 f"generated ones from {len(generators)} generator(s), for conditions in test windows sharing no frame "
-                f"with the real ones ({split.n_groups} block pairs, {metadata['held_out_split']}); "
+                f"with the real ones (held out by sequence: {metadata['held_out_split']}); "
                 f"classifier and curve in {output_dir}")  # fmt: skip
         return float(metadata["quality"]), {"quality": note}
 

@@ -16,7 +16,11 @@ Held-out split. By default a stratified, seeded ``held_out_fraction`` of each cl
 ``groups`` (one id per motion, real ones first), whole groups are held out instead, seeded,
 until the fraction is reached: overlapping test windows put in one group never fall on both
 sides of the split, so the held-out accuracy cannot come from recognising a neighbour of a
-training motion. `stochmotion.quality_windows` makes such groups.
+training motion. `stochmotion.quality_windows` makes such groups. With ``folds`` = k > 1 the
+groups (or single motions) are dealt, seeded, into k folds and k classifiers are trained, each
+with one fold held out: every motion is held out once, and the held-out accuracy is over all of
+them (one split's accuracy rests on a fifth of the groups and moves by several points from seed
+to seed). The first fold's classifier is the one returned and saved.
 
 Input. Quaternion sequences (N, T, J, 4) go through the data's
 `stochmotion.evaluator_inputs.EvaluatorInput` (``inputs``), the same conversion as the action
@@ -254,6 +258,29 @@ def grouped_split(
     return train_idx, held_idx
 
 
+def fold_splits(
+    labels: torch.Tensor, groups: torch.Tensor, folds: int, seed: int
+) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """[(train indices, held-out indices)] of `folds` folds: the groups, in a seeded order, dealt out in turn."""
+    if groups.shape != labels.shape:
+        raise ValueError(f"{len(groups)} group ids for {len(labels)} motions; give one per motion, real ones first")
+    ids, members = groups.unique(return_inverse=True)
+    if len(ids) < folds:
+        raise ValueError(f"{len(ids)} groups cannot fill {folds} folds")
+    order = torch.randperm(len(ids), generator=torch.Generator().manual_seed(seed))
+    fold_of_group = torch.empty(len(ids), dtype=torch.long)
+    fold_of_group[order] = torch.arange(len(ids)) % folds
+    fold = fold_of_group[members]  # (2N,)
+    splits = []
+    for k in range(folds):
+        train_idx, held_idx = torch.nonzero(fold != k).squeeze(1), torch.nonzero(fold == k).squeeze(1)
+        for value in labels.unique().tolist():
+            if not ((labels[train_idx] == value).any() and (labels[held_idx] == value).any()):
+                raise ValueError(f"fold {k} of {folds} leaves class {value} on one side; give more, smaller groups")
+        splits.append((train_idx, held_idx))
+    return splits
+
+
 def real_motions(
     datamodule: MotionDataModule, n: int, n_frames: int, seed: int, split: str = "train"
 ) -> torch.Tensor:
@@ -270,6 +297,37 @@ def real_motions(
 # --------------------------------------------------------------------------- training
 
 
+def _fit(
+    x: torch.Tensor, y: torch.Tensor, train: torch.Tensor, held: torch.Tensor, config: QualityClassifierConfig,
+    epochs: int, seed: int, inputs: EvaluatorInput | None, device, progress: bool,
+) -> tuple[QualityClassifier, list[dict]]:
+    """One classifier trained on x[train], its curve measured on x[held]."""
+    with seeded(seed):
+        flat = motion_features(x[train]).flatten(0, 1)  # (N_train T, D)
+        classifier = QualityClassifier(
+            flat.shape[-1], config.hidden_size, config.n_layers, None if inputs is None else inputs.to_dict()
+        )
+        # Constant features (e.g. an aligned root) must not divide by zero.
+        classifier.feature_mean.copy_(flat.mean(0))
+        classifier.feature_std.copy_(flat.std(0).clamp_min(1e-6))
+        classifier.to(device)
+        curve = fit_classifier(
+            classifier, (x[train], y[train]), (x[held], y[held]),
+            epochs=epochs, batch_size=config.batch_size, lr=config.lr,
+            weight_decay=config.weight_decay, seed=seed, progress=progress, description="quality classifier",
+        )  # fmt: skip
+    return classifier.cpu().eval(), curve
+
+
+def _describe_split(groups: torch.Tensor | None, splits: list[tuple[torch.Tensor, torch.Tensor]]) -> str:
+    if groups is None:
+        return "stratified, single motions"
+    held = [len(groups[h].unique()) for _, h in splits]
+    if len(splits) == 1:
+        return f"whole groups: {held[0]} of {len(groups.unique())} held out"
+    return f"{len(splits)} folds of whole groups, each held out once ({min(held)}-{max(held)} of {len(groups.unique())} groups a fold)"
+
+
 def train_quality_classifier(
     real: torch.Tensor,
     generated: torch.Tensor | Sequence[torch.Tensor],
@@ -284,6 +342,7 @@ def train_quality_classifier(
     progress: bool = True,
     inputs: EvaluatorInput | None = None,
     groups: torch.Tensor | Sequence[int] | None = None,
+    folds: int = 1,
 ) -> tuple[QualityClassifier, dict]:
     """Train the real-vs-generated classifier; returns it and its metadata (see the module docstring).
 
@@ -298,6 +357,8 @@ def train_quality_classifier(
         inputs: converts quaternion motions (N, T, J, 4); needed for them, kept in the classifier.
         groups: (2N,) a group id per motion, the real ones first, then the generated ones in
             order: whole groups are held out (None: a stratified split of single motions).
+        folds: k > 1 holds out each of k seeded folds of the groups once (`held_out_fraction`
+            is then 1 / k); 1 holds out one split.
     Returns:
         (classifier, metadata) with metadata["held_out_accuracy"] and metadata["quality"].
     """
@@ -330,33 +391,31 @@ def train_quality_classifier(
             raise ValueError("quaternion motions need inputs=EvaluatorInput(skeleton, constants) of the data")
         x = inputs(x)  # (2N, T, J', 3), once rather than every epoch
     y = torch.cat((torch.full((len(real),), REAL), torch.full((len(generated),), GENERATED)))
-    if groups is None:
-        train_idx, held_idx = stratified_split(y, held_out_fraction, seed)
-    else:
+    groups = torch.arange(len(y)) if groups is None and folds > 1 else groups
+    if groups is not None:
         groups = torch.as_tensor(groups, dtype=torch.long)
-        train_idx, held_idx = grouped_split(y, groups, held_out_fraction, seed)
-    if len(train_idx) == 0 or len(held_idx) == 0:
+    if folds > 1:
+        splits = fold_splits(y, groups, folds, seed)
+    elif groups is None:
+        splits = [stratified_split(y, held_out_fraction, seed)]
+    else:
+        splits = [grouped_split(y, groups, held_out_fraction, seed)]
+    if any(len(train) == 0 or len(held) == 0 for train, held in splits):
         raise ValueError(
             f"{len(x)} motions are too few for a held-out fraction of {held_out_fraction}"
         )
-    with seeded(seed):
-        flat = motion_features(x[train_idx]).flatten(0, 1)  # (N_train T, D)
-        classifier = QualityClassifier(
-            flat.shape[-1], config.hidden_size, config.n_layers, None if inputs is None else inputs.to_dict()
-        )
-        # Constant features (e.g. an aligned root) must not divide by zero.
-        classifier.feature_mean.copy_(flat.mean(0))
-        classifier.feature_std.copy_(flat.std(0).clamp_min(1e-6))
-        classifier.to(device)
-        curve = fit_classifier(
-            classifier, (x[train_idx], y[train_idx]), (x[held_idx], y[held_idx]),
-            epochs=epochs, batch_size=config.batch_size, lr=config.lr,
-            weight_decay=config.weight_decay, seed=seed, progress=progress, description="quality classifier",
-        )  # fmt: skip
-    classifier.cpu().eval()
-    predicted = (classifier.predict_proba(x[held_idx]) > 0.5).long()
-    held_y = y[held_idx]
-    accuracy = curve[-1]["val_accuracy"]
+    predicted = torch.full_like(y, -1)  # the held-out prediction of every motion held out
+    per_fold = []
+    for fold, (train, held) in enumerate(splits):
+        fitted, fold_curve = _fit(x, y, train, held, config, epochs, seed, inputs, device, progress)
+        predicted[held] = (fitted.predict_proba(x[held]) > 0.5).long()
+        per_fold.append({"n_held_out": len(held), "held_out_accuracy": fold_curve[-1]["val_accuracy"],
+                         "train_accuracy": fold_curve[-1]["train_accuracy"]})  # fmt: skip
+        if fold == 0:
+            classifier, curve, train_idx = fitted, fold_curve, train
+    held_idx = torch.nonzero(predicted >= 0).squeeze(1)
+    predicted, held_y = predicted[held_idx], y[held_idx]
+    accuracy = int((predicted == held_y).sum()) / len(held_y)
     generated_origin = origin[held_idx[held_y == GENERATED] - len(real)]
     metadata = {
         "kind": "quality_classifier",
@@ -368,23 +427,22 @@ def train_quality_classifier(
         "held_out_accuracy_generated": float(
             (predicted[held_y == GENERATED] == GENERATED).float().mean()
         ),
-        "train_accuracy": curve[-1]["train_accuracy"],
-        "curve": curve,
+        "train_accuracy": float(np.mean([f["train_accuracy"] for f in per_fold])),
+        "curve": curve,  # the first fold's
+        "folds": per_fold,
         "seed": int(seed),
         "epochs": epochs,
-        "held_out_fraction": held_out_fraction,
+        "held_out_fraction": held_out_fraction if folds == 1 else 1 / folds,
         "config": dataclasses.asdict(config),
         "input": {
             "shape": list(real.shape[1:]),
             "features_per_frame": classifier.n_features,
             **(inputs.describe() if inputs is not None else {"representation": "as given"}),
         },
-        "held_out_split": "stratified, single motions" if groups is None else (
-            f"whole groups: {len(groups[held_idx].unique())} of {len(groups.unique())} held out"
-        ),
+        "held_out_split": _describe_split(groups, splits),
         "n_real": len(real),
         "n_generated": len(generated),
-        "n_train": len(train_idx),
+        "n_train": len(train_idx),  # the first fold's
         "n_held_out": len(held_idx),
         "generated_per_checkpoint": [
             {

@@ -189,6 +189,6 @@ def test_quality_of_real_motion_is_near_one_half_and_of_zero_velocity_far_lower(
     module = MotionDataModule(dataset="synthetic", synthetic={"n_train": 50, "n_val": 10, "n_test": 400})
     real, _ = quality_of(BaselineMethod(RealMotion(module)), module, tmp_path, quality_n=200)
     zero, _ = quality_of(BaselineMethod(ZeroVelocity()), module, tmp_path, quality_n=200)
-    # Over Quality seeds 0-5 real motion gave 0.44-0.58 here: whole block pairs held out leave no
-    # neighbour to recognise (holding out single windows instead gave 0.05 on Human3.6M).
+    # Over Quality seeds 0-5 real motion gave 0.46-0.59 here (one split, 40 of 200 sequence pairs
+    # held out); holding out single windows of overlapping blocks instead gave 0.05 on Human3.6M.
     assert abs(real - 0.5) < 0.15 and zero < 0.1

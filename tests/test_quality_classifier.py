@@ -86,6 +86,25 @@ def test_grouped_split_holds_out_whole_groups():
         qc.grouped_split(labels, groups[:10], 0.2, seed=0)
 
 
+def test_folds_hold_out_every_motion_once_and_no_group_on_both_sides():
+    labels = torch.tensor([1] * 60 + [0] * 60)
+    groups = torch.arange(120) // 3 % 20  # twenty groups of both classes
+    splits = qc.fold_splits(labels, groups, 4, seed=0)
+    held = torch.cat([h for _, h in splits])
+    assert sorted(held.tolist()) == list(range(120))
+    for train, held_out in splits:
+        assert not set(groups[train].tolist()) & set(groups[held_out].tolist())
+    with pytest.raises(ValueError, match="cannot fill"):
+        qc.fold_splits(labels, groups, 21, seed=0)
+
+    real, generated = motions(90, seed=1), motions(90, seed=2, offset=3.0)
+    _, metadata = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, folds=3,
+                                              groups=torch.arange(180) % 30, progress=False)  # fmt: skip
+    assert metadata["n_held_out"] == 180 and len(metadata["folds"]) == 3
+    assert sum(f["n_held_out"] for f in metadata["folds"]) == 180
+    assert metadata["held_out_accuracy"] > 0.97 and "3 folds" in metadata["held_out_split"]
+
+
 def test_quaternions_are_read_through_the_evaluator_input():
     from stochmotion.data.datamodule import MotionDataModule
     from stochmotion.evaluator_inputs import evaluator_input

@@ -1,4 +1,4 @@
-"""The Quality metric's windows (SPEC 5): real class and conditions share no frame; whole block pairs are held out."""
+"""The Quality metric's windows (SPEC 5): real class and conditions share no frame; whole sequences are held out."""
 
 from __future__ import annotations
 
@@ -38,15 +38,27 @@ def test_both_classes_draw_the_same_share_of_every_sequence():
     assert len({"d/1", "e/1"} & set(real)) == len({"d/1", "e/1"} & set(generated)) == 1
 
 
-def test_every_group_is_a_pair_of_one_real_and_one_generated_block():
+def test_every_pair_is_one_real_and_one_generated_block_of_as_many_windows():
+    for n in (10_000, 37):
+        split = quality_split(LENGTHS, T_OBS, T_FUT, n=n)
+        blocks: dict[int, set] = {}
+        for label, windows in (("real", split.real), ("generated", split.generated)):
+            for w in windows:
+                blocks.setdefault(w.pair, set()).add((label, w.sequence, w.block))
+        for members in blocks.values():
+            assert sorted(label for label, *_ in members) == ["generated", "real"]
+        # as many real as generated windows in every pair, so any held-out pairs are balanced
+        assert Counter(w.pair for w in split.real) == Counter(w.pair for w in split.generated)
+
+
+def test_a_sequence_is_held_out_whole():
+    """A held-out window then has no neighbour, no continuation of its motion, trained on."""
     split = quality_split(LENGTHS, T_OBS, T_FUT, n=10_000)
-    blocks: dict[int, set] = {}
-    for label, windows in (("real", split.real), ("generated", split.generated)):
-        for w in windows:
-            blocks.setdefault(w.group, set()).add((label, w.sequence, w.block))
-    assert len(blocks) == split.n_groups
-    for members in blocks.values():
-        assert sorted(label for label, *_ in members) == ["generated", "real"]
+    group_of: dict[str, set] = {}
+    for w in (*split.real, *split.generated):
+        group_of.setdefault(w.sequence, set()).add(w.group)
+    assert all(len(groups) == 1 for groups in group_of.values())
+    assert split.n_groups == 4  # a, b, c, and d with e (one block each)
     groups = split.groups()
     assert len(groups) == 2 * len(split.real) and groups[: len(split.real)].tolist() == [w.group for w in split.real]
 
