@@ -8,9 +8,8 @@ Data. ``n`` generated motions taken from several training checkpoints of the met
 (training keeps ``checkpoints/periodic/*.ckpt`` for this; sampling them is done by the
 caller) plus the same number ``n`` of real ones; unequal numbers are an error. Pass the
 generated motions as a list with one tensor per checkpoint: `concatenate_generated`
-stacks them and the metadata records how many came from each. A stratified, seeded
-``held_out_fraction`` of each class is held out. Sizes (`QUALITY_SCALES`): 25,000 +
-25,000 at paper scale, 2,000 + 2,000 at CPU scale.
+stacks them and the metadata records how many came from each. Sizes (`QUALITY_SCALES`):
+25,000 + 25,000 at paper scale, 2,000 + 2,000 at CPU scale.
 
 Held-out split. By default a stratified, seeded ``held_out_fraction`` of each class. With
 ``groups`` (one id per motion, real ones first), whole groups are held out instead, seeded,
