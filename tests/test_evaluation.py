@@ -158,8 +158,8 @@ def locate(motion: torch.Tensor, sequences: dict[str, torch.Tensor]) -> tuple[st
     raise AssertionError("motion not found in the test sequences")
 
 
-def quality_of(method, module: MotionDataModule, tmp_path, quality_n: int) -> tuple[float, dict]:
-    cfg = OmegaConf.create({"quality_n": quality_n})
+def quality_of(method, module: MotionDataModule, tmp_path, quality_n: int, folds: int = 1) -> tuple[float, dict]:
+    cfg = OmegaConf.create({"quality_n": quality_n, "quality_folds": folds})
     hook = quality_hook([(method.name, method)], tmp_path / method.name, cfg, module)
     return hook(build_conditions(module, n_conditions=4, stride=5))
 
@@ -173,7 +173,7 @@ def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_cla
 
     monkeypatch.setattr(quality_classifier, "train_quality_classifier", capture)
     method = BaselineMethod(RealMotion(release_module))
-    quality_of(method, release_module, tmp_path, quality_n=60)
+    quality_of(method, release_module, tmp_path, quality_n=60, folds=5)
     sequences = build_conditions(release_module, n_conditions=4, stride=5).sequences
     t, horizon = release_module.n_observed, release_module.n_predicted
     real = [locate(motion, sequences) for motion in seen["real"]]
@@ -183,6 +183,7 @@ def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_cla
     # the conditions' whole windows (observed and future frames) miss every real-class future
     assert not any((key, f) in real_frames for key, start in generated for f in range(start - t, start + horizon))
     assert seen["inputs"].joints == evaluator_input(release_module).joints
+    assert seen["folds"] == 4  # at most one fold a test sequence: the small release's S5 has four
 
 
 def test_quality_of_real_motion_is_near_one_half_and_of_zero_velocity_far_lower(tmp_path, one_thread):
