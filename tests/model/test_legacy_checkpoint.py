@@ -1,5 +1,6 @@
 """A Mix-and-Match checkpoint from before `conditioning.placement` (tests/fixtures/README.md)."""
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -10,15 +11,19 @@ from stochmotion.model import Backbone
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 CHECKPOINT = FIXTURES / "mixmatch_rank_placement.ckpt"
+# sha256 of the float32 samples the code that wrote the checkpoint drew from it (tests/fixtures/README.md)
+SAMPLES_SHA256 = "46e60ce23615f626d921dcdd876568f0e86120fb9ab691af61c7bd14950bbc92"
 
 
 def test_an_old_checkpoint_loads_with_rank_placement_and_samples_as_before():
     model = Backbone.load(CHECKPOINT).eval()
     assert model.conditioning.placement == "rank"
-    expected = np.load(FIXTURES / "mixmatch_rank_placement_samples.npz")
-    torch.manual_seed(int(expected["seed"]))
-    samples = model.sample(torch.from_numpy(expected["observed"]), 4, steps=5)
-    assert np.array_equal(samples.quaternions.numpy(), expected["quaternions"])
+    generator = torch.Generator().manual_seed(0)
+    observed = torch.nn.functional.normalize(torch.randn(3, 16, 32, 4, generator=generator), dim=-1)
+    torch.manual_seed(1)
+    samples = model.sample(observed, 4, steps=5).quaternions
+    assert samples.shape == (3, 4, 5, 32, 4) and samples.dtype == torch.float32
+    assert hashlib.sha256(np.ascontiguousarray(samples.numpy()).tobytes()).hexdigest() == SAMPLES_SHA256
 
 
 def test_continuing_an_old_checkpoint_under_todays_defaults_is_refused_naming_the_option():
