@@ -20,13 +20,19 @@ class PoseConditionedNoise(Conditioning):
             nn.Linear(2 * pose_size, hidden_size), nn.ReLU(), nn.Linear(hidden_size, 2 * noise_size)
         )
 
-    def step_input(self, prev_pose: Tensor, next_pose: Tensor | None) -> tuple[Tensor, Tensor]:
-        """(N, P), (N, P) or None -> z_k (N, D_z), kl (N,)."""
+    def step_input(
+        self, prev_pose: Tensor, next_pose: Tensor | None, noise: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """(N, P), (N, P) or None, eps (N, D_z) or None -> z_k (N, D_z), kl (N,).
+
+        eps is this step's standard-normal draw (`step_noise`); None draws it here.
+        """
+        if noise is None:
+            noise = torch.randn(prev_pose.shape[0], self.step_input_size, device=prev_pose.device)
         if next_pose is None:
-            z = torch.randn(prev_pose.shape[0], self.step_input_size, device=prev_pose.device)
-            return z, prev_pose.new_zeros(prev_pose.shape[0])
+            return noise, prev_pose.new_zeros(prev_pose.shape[0])
         mu, logvar = self.step_encoder(torch.cat([prev_pose, next_pose], dim=-1)).chunk(2, dim=-1)
-        return reparameterise(mu, logvar), gaussian_kl(mu, logvar)
+        return reparameterise(mu, logvar, noise), gaussian_kl(mu, logvar)
 
     def noise_weight_norms(self) -> dict[str, float]:
         """z_k enters the backbone's decoder cell; the backbone reports those columns."""

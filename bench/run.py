@@ -45,7 +45,8 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"prep_seconds": 60.0, "reload_seconds": 2.0, "eval_seconds_cpu_small": 600.0}
-LOWER_BOUNDS = {"utilisation_paper": 0.75, "sampling_speedup": 10.0}
+LOWER_BOUNDS = {"utilisation_paper": 0.75, "sampling_speedup": 10.0, "speedup_cpu_small": 3.0}
+CPU_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_tile", "amx_bf16")  # what fp32 and bf16 matmuls can use
 UPPER_RATIOS = {"lightning_overhead_cpu_small": 1.10}
 
 
@@ -55,8 +56,13 @@ def machine() -> dict:
     if cpuinfo.exists():
         names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if line.startswith("model name")]
         model = names[0] if names else model
+    flags = set()
+    if cpuinfo.exists():
+        lines = [line for line in cpuinfo.read_text().splitlines() if line.startswith("flags")]
+        flags = set(lines[0].split(":", 1)[1].split()) if lines else set()
     return {
         "cpu": model,
+        "cpu_flags": {flag: flag in flags for flag in CPU_FLAGS},
         "cores": os.cpu_count(),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
@@ -171,18 +177,18 @@ def bench_eval(args) -> dict:
 # ------------------------------------------------------------------------ training
 
 
-def build_model(hidden_size: int):
+def build_model(hidden_size: int, compiled: bool = False):
     from stochmotion.model import Backbone
 
     conditioning = {"_target_": "stochmotion.mixmatch.MixAndMatch", "alpha": 0.5}
-    return Backbone(conditioning=conditioning, skeleton="h36m", n_predicted=60, hidden_size=hidden_size,
+    return Backbone(conditioning=conditioning, skeleton="h36m", n_predicted=60, hidden_size=hidden_size, compile=compiled,
                     kl_annealing={"steepness": 0.01, "midpoint": 100}, curriculum={"start_step": 0, "end_step": 100})  # fmt: skip
 
 
-def random_batch(batch: int, t: int = 16, horizon: int = 60, joints: int = 32) -> dict:
+def random_batch(batch: int, t: int = 16, horizon: int = 60, joints: int = 32, seed: int = 0) -> dict:
     from stochmotion.geometry import quat_normalize
 
-    generator = torch.Generator().manual_seed(0)
+    generator = torch.Generator().manual_seed(seed)
     window = quat_normalize(torch.randn(batch, t + horizon, joints, 4, generator=generator))
     return {"observed": window[:, :t], "future": window[:, t:], "action": torch.zeros(batch, dtype=torch.long)}
 
@@ -201,8 +207,8 @@ def analytic_flops(hidden: int, batch: int = 64, t: int = 16, horizon: int = 60,
     return 3.0 * forward
 
 
-def matmul_flops_per_second(size: int = 2048, repeats: int = 5) -> list[float]:
-    a, b = torch.randn(size, size), torch.randn(size, size)
+def matmul_flops_per_second(size: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32) -> list[float]:
+    a, b = torch.randn(size, size, dtype=dtype), torch.randn(size, size, dtype=dtype)
     a @ b  # warm-up
     out = []
     for _ in range(repeats):
@@ -212,21 +218,29 @@ def matmul_flops_per_second(size: int = 2048, repeats: int = 5) -> list[float]:
     return out
 
 
-def plain_step_function(model, clip: float = 5.0):
-    """One iteration of the training step's arithmetic, without Lightning."""
+def plain_step_function(model, clip: float = 5.0, p_tf: float | None = None, bf16: bool = False):
+    """One iteration of the training step's arithmetic, without Lightning.
+
+    p_tf: the teacher-forcing probability (default the schedule's first, 1); bf16: the
+    forward pass and losses under CPU autocast to bfloat16, as trainer.precision=bf16-mixed.
+    Returns step(batch) -> the loss (a detached tensor).
+    """
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     state = {"step": 0}
+    p_tf = model.teacher_forcing(0) if p_tf is None else p_tf
 
-    def step(batch: dict) -> None:
+    def step(batch: dict) -> torch.Tensor:
         model.conditioning.set_variation(model.curriculum(state["step"]))
-        predicted, kl = model(batch["observed"], batch["future"], model.teacher_forcing(0))
-        terms = model.losses(predicted, batch["future"], kl)
-        loss = model.reconstruction(terms) + model.kl_annealing(state["step"]) * terms["kl"]
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            predicted, kl = model(batch["observed"], batch["future"], p_tf)
+            terms = model.losses(predicted, batch["future"], kl)
+            loss = model.reconstruction(terms) + model.kl_annealing(state["step"]) * terms["kl"]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), clip)
         optimizer.step()
         state["step"] += 1
+        return loss.detach()
 
     return step
 
@@ -276,22 +290,58 @@ def lightning_seconds(model, batch: dict, iterations: int, log_dir: Path) -> flo
     return timer["end"] - timer["start"]
 
 
+# (a) eager fp32, (b) the exact fast path (model.compile), (c) bf16 mixed precision, with and without compile.
+VARIANTS = {"eager": (False, False), "compiled": (True, False), "bf16_eager": (False, True), "bf16": (True, True)}
+CONFIGS = (("cpu_small", 128), ("h256", 256), ("paper", 1024))
+
+
+def first_step_seconds(step, batch: dict) -> float:
+    start = time.perf_counter()
+    step(batch)
+    return time.perf_counter() - start
+
+
 def bench_train(args) -> dict:
-    torch.manual_seed(0)
+    """Iterations/s of every configuration and variant on one batch, side by side in each repetition."""
     batch = random_batch(64)
-    result, peaks = {}, []
-    for name, hidden, iterations in (("paper", 1024, args.paper_iterations), ("cpu_small", 128, args.small_iterations)):
-        step = plain_step_function(build_model(hidden))
-        rates, peak = [], []
+    result, peaks = {}, {"fp32": [], "bf16": []}
+    iterations = {"cpu_small": args.small_iterations, "h256": args.small_iterations, "paper": args.paper_iterations}
+    for name, hidden in CONFIGS:
+        if name not in args.configs:
+            continue
+        steps, compile_seconds = {}, {}
+        for variant, (compiled, bf16) in VARIANTS.items():
+            torch.manual_seed(0)
+            steps[variant] = plain_step_function(build_model(hidden, compiled), bf16=bf16)
+            first = first_step_seconds(steps[variant], batch)  # compiles its graphs when compiled
+            if compiled:
+                compile_seconds[f"{variant}_first_step"] = first
+        torch.manual_seed(0)  # a twin of the compiled model: its graphs come from the cache the first filled
+        compile_seconds["compiled_first_step_cached"] = first_step_seconds(plain_step_function(build_model(hidden, True)), batch)
+        rates = {variant: [] for variant in VARIANTS}
+        peak = {"fp32": [], "bf16": []}
         for _ in range(args.repeats):  # the hardware's limit measured next to each repetition
-            peak.append(matmul_flops_per_second(repeats=1)[0])
-            rates.append(iterations_per_second(step, batch, iterations))
+            peak["fp32"].append(matmul_flops_per_second(repeats=1)[0])
+            peak["bf16"].append(matmul_flops_per_second(repeats=1, dtype=torch.bfloat16)[0])
+            for variant in VARIANTS:
+                rates[variant].append(iterations_per_second(steps[variant], batch, iterations[name]))
         flops = analytic_flops(hidden)
-        peaks += peak
-        result[f"iterations_per_second_{name}"] = summary(rates)
         result[f"flops_per_iteration_{name}"] = flops
-        result[f"utilisation_{name}"] = with_target(f"utilisation_{name}", ratio_summary([r * flops for r in rates], peak))
-    result["matmul_flops_per_second"] = summary(peaks)
+        for variant, (_, bf16) in VARIANTS.items():
+            suffix = "" if variant == "compiled" else f"_{variant}"
+            dtype_peak = peak["bf16" if bf16 else "fp32"]
+            result[f"iterations_per_second_{name}{suffix}"] = summary(rates[variant])
+            result[f"utilisation_{name}{suffix}"] = with_target(f"utilisation_{name}{suffix}", ratio_summary([r * flops for r in rates[variant]], dtype_peak))
+        # the exact fast path's utilisation against the fp32 peak, bf16's against the bf16 peak
+        result[f"speedup_{name}"] = with_target(f"speedup_{name}", ratio_summary(rates["compiled"], rates["eager"]))
+        result[f"bf16_speedup_{name}"] = ratio_summary(rates["bf16"], rates["eager"])
+        result[f"bf16_speedup_{name}_over_compiled"] = ratio_summary(rates["bf16"], rates["compiled"])
+        result[f"compile_seconds_{name}"] = {variant: seconds for variant, seconds in compile_seconds.items()}
+        for dtype in peak:
+            peaks[dtype] += peak[dtype]
+    result["matmul_flops_per_second"] = summary(peaks["fp32"]) if peaks["fp32"] else None
+    result["matmul_flops_per_second_bf16"] = summary(peaks["bf16"]) if peaks["bf16"] else None
+    result["exact_path_loss_rel_diff"] = exact_path_loss_rel_diff(args.exact_steps)
     lightning, plain = [], []
     with tempfile.TemporaryDirectory() as scratch:
         for repeat in range(args.repeats):
@@ -305,6 +355,25 @@ def bench_train(args) -> dict:
     return result
 
 
+def exact_path_loss_rel_diff(steps: int, hidden: int = 128) -> dict:
+    """Train eager and compiled twins `steps` steps on the same batches and draws; the last losses' relative difference.
+
+    Teacher forcing at p = 0.5 so that its coins are drawn at every step, Mix-and-Match's index
+    sets every batch; the random state is reset to the same seed before each twin.
+    """
+    batches = [random_batch(64, seed=seed) for seed in range(steps)]
+    losses = {}
+    for compiled in (False, True):
+        torch.manual_seed(0)
+        step = plain_step_function(build_model(hidden, compiled), p_tf=0.5)
+        torch.manual_seed(1)
+        losses[compiled] = [float(step(batch)) for batch in batches]
+    eager, fast = losses[False], losses[True]
+    return {"steps": steps, "hidden_size": hidden, "eager_loss": eager[-1], "compiled_loss": fast[-1],
+            "rel_diff": abs(fast[-1] - eager[-1]) / abs(eager[-1]), "max_rel_diff_over_steps": max(abs(a - b) / abs(b) for a, b in zip(fast, eager)),
+            "target": 1e-4, "meets_target": abs(fast[-1] - eager[-1]) / abs(eager[-1]) <= 1e-4}  # fmt: skip
+
+
 # ------------------------------------------------------------------------ sampling
 
 
@@ -315,12 +384,20 @@ def bench_sampling(args) -> dict:
 
     torch.manual_seed(0)
     model = build_model(128).eval()
+    torch.manual_seed(0)
+    fast = build_model(128, compiled=True).eval()
     observed = random_batch(args.sampling_conditions)["observed"]  # (N, t, J, 4)
-    batched, looped = [], []
+    first = time.perf_counter()
+    fast.sample(observed, 50)  # compiles the sampling graphs
+    compile_seconds = time.perf_counter() - first
+    batched, compiled, looped = [], [], []
     for _ in range(args.repeats):
         start = time.perf_counter()
         model.sample(observed, 50)  # all N x K futures in one call
         batched.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        fast.sample(observed, 50)  # the same, through the exact fast path
+        compiled.append(time.perf_counter() - start)
         start = time.perf_counter()
         for condition in observed.split(1):  # one future at a time
             torch.stack([model.sample(condition, 1).quaternions[:, 0] for _ in range(50)], dim=1)
@@ -339,11 +416,63 @@ def bench_sampling(args) -> dict:
         "sampling_seconds_batched": summary(batched),
         "sampling_seconds_loop": summary(looped),
         "sampling_speedup": with_target("sampling_speedup", ratio_summary(looped, batched)),
+        "sampling_seconds_compiled": summary(compiled),
+        "sampling_compiled_speedup": ratio_summary(batched, compiled),
+        "sampling_compile_seconds": compile_seconds,
         "expmap_to_quat_speedup_over_roma": ratio_summary(theirs, ours),
     }
 
 
-SECTIONS = {"data": bench_data, "train": bench_train, "sampling": bench_sampling, "eval": bench_eval}
+# ------------------------------------------------------------------------ whole runs
+
+
+def train_run(archive: Path, run: Path, overrides: list[str]) -> tuple[float, dict]:
+    """Wall time and metrics.json of one `python train.py experiment=cpu_small` run on Human3.6M."""
+    command = [sys.executable, "train.py", "experiment=cpu_small", f"data.source={archive}", f"hydra.run.dir={run}",
+               "trainer.enable_progress_bar=false", "trainer.max_time=null", *overrides]  # fmt: skip
+    print("[bench] " + " ".join(command), flush=True)
+    start = time.perf_counter()
+    run_command(command)
+    return time.perf_counter() - start, json.loads((run / "metrics.json").read_text())
+
+
+def bench_runs(args) -> dict:
+    """Whole cpu_small runs, eager against the exact fast path; a 500-step bf16-mixed run against its fp32 twin.
+
+    The first compiled run pays the compile (the inductor cache is cleared first); the twins of
+    the bf16 comparison train from the same seed on the same data.
+    """
+    archive = Path(args.data_dir) / "h3.6m.zip"
+    if not archive.is_file():
+        return {"runs_skipped": f"{archive} not found"}
+    scratch = Path(tempfile.mkdtemp(prefix="bench-runs-"))
+    env_cache = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(scratch / "inductor")  # a cold compile, as on a fresh machine
+    try:
+        eager_s, eager = train_run(archive, scratch / "eager", ["model.compile=false"])
+        compiled_s, compiled = train_run(archive, scratch / "compiled", ["model.compile=true"])
+        short = ["trainer.max_epochs=10"]  # 500 iterations of 50
+        _, fp32 = train_run(archive, scratch / "fp32", short)
+        _, bf16 = train_run(archive, scratch / "bf16", [*short, "trainer.precision=bf16-mixed"])
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+        if env_cache is None:
+            os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
+        else:
+            os.environ["TORCHINDUCTOR_CACHE_DIR"] = env_cache
+    diff = abs(bf16["val/elbo"] - fp32["val/elbo"]) / abs(fp32["val/elbo"])
+    return {
+        "cpu_small_run_seconds_eager": eager_s,
+        "cpu_small_run_seconds_compiled": compiled_s,
+        "cpu_small_run_steps": [eager["global_step"], compiled["global_step"]],
+        "cpu_small_run_speedup": eager_s / compiled_s,
+        "cpu_small_run_val_elbo": {"eager": eager["val/elbo"], "compiled": compiled["val/elbo"]},
+        "bf16_val_elbo_rel_diff": {"fp32": fp32["val/elbo"], "bf16": bf16["val/elbo"], "steps": [fp32["global_step"], bf16["global_step"]],
+                                   "rel_diff": diff, "target": 0.03, "meets_target": diff <= 0.03},  # fmt: skip
+    }
+
+
+SECTIONS = {"data": bench_data, "train": bench_train, "sampling": bench_sampling, "eval": bench_eval, "runs": bench_runs}
 
 
 def main() -> None:
@@ -353,7 +482,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--merge", action="store_true", help="keep the figures of sections not run now (each section records its own command)")
     parser.add_argument("--paper-iterations", type=int, default=3, help="timed iterations at the paper configuration")
-    parser.add_argument("--small-iterations", type=int, default=30, help="timed iterations at cpu_small")
+    parser.add_argument("--small-iterations", type=int, default=30, help="timed iterations at cpu_small and H = 256")
+    parser.add_argument("--configs", nargs="*", default=[name for name, _ in CONFIGS], choices=[name for name, _ in CONFIGS])
+    parser.add_argument("--exact-steps", type=int, default=50, help="training steps of the eager-compiled comparison")
     parser.add_argument("--sampling-conditions", type=int, default=10, help="N of the sampling benchmark")
     parser.add_argument("--eval-repeats", type=int, default=2, help="repetitions of the (minutes-long) evaluation")
     parser.add_argument("--cpu-small-run", default=None, help="a finished cpu_small run to evaluate")
@@ -362,6 +493,8 @@ def main() -> None:
 
     out = Path(args.out)
     command = " ".join([Path(sys.executable).name, *sys.argv])
+    # Compile times as on a fresh machine: an empty inductor cache (first steps fill it).
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench-inductor-")
     result = json.loads(out.read_text()) if args.merge and out.is_file() else {}
     result.update(command=command, machine=machine(), git_commit=git_commit())
     provenance = result.setdefault("sections", {})

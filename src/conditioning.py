@@ -49,9 +49,9 @@ def gaussian_kl(mu: Tensor, logvar: Tensor) -> Tensor:
     return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1)
 
 
-def reparameterise(mu: Tensor, logvar: Tensor) -> Tensor:
-    """z = mu + sigma * eps, eps ~ N(0, I)."""
-    return mu + (0.5 * logvar).exp() * torch.randn_like(mu)
+def reparameterise(mu: Tensor, logvar: Tensor, eps: Tensor | None = None) -> Tensor:
+    """z = mu + sigma * eps, eps ~ N(0, I) (drawn here unless given)."""
+    return mu + (0.5 * logvar).exp() * (torch.randn_like(mu) if eps is None else eps)
 
 
 def weight_norm(*weights: Tensor) -> float:
@@ -91,10 +91,23 @@ class Conditioning(nn.Module):
         """Sampling path: (B, L) -> h_z (B, K, L), K independent draws per condition."""
         return h_t.unsqueeze(1).expand(-1, k, -1)
 
-    def step_input(self, prev_pose: Tensor, next_pose: Tensor | None) -> tuple[Tensor, Tensor]:
-        """Extra decoder input at one step: (N, P), (N, P) or None -> (N, step_input_size), kl (N,).
+    def step_noise(self, steps: int, n: int, like: Tensor) -> Tensor | None:
+        """The standard-normal draws of a whole decoding, (steps, N, step_input_size), or None.
 
-        next_pose is the ground truth in training (posterior) and None when sampling.
+        Drawn before decoding starts, so that the decoder's steps hold no random draw (the
+        compiled and the eager decoder then take the same draws; `Backbone.decode`).
+        """
+        if not self.step_input_size:
+            return None
+        return torch.randn(steps, n, self.step_input_size, device=like.device, dtype=like.dtype)
+
+    def step_input(
+        self, prev_pose: Tensor, next_pose: Tensor | None, noise: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """Extra decoder input at one step: (N, P), (N, P) or None, (N, D) -> (N, step_input_size), kl (N,).
+
+        next_pose is the ground truth in training (posterior) and None when sampling;
+        noise is this step's slice of `step_noise`.
         """
         n = prev_pose.shape[0]
         return prev_pose.new_zeros(n, self.step_input_size), prev_pose.new_zeros(n)

@@ -34,7 +34,6 @@ from stochmotion.conditioning import (
     weight_norm,
 )
 
-
 PLACEMENTS = ("position", "rank")
 
 

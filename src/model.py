@@ -39,6 +39,8 @@ from stochmotion.geometry import quat_normalize, quat_sign_aware_sq_error
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
 from stochmotion.skeleton import skeleton_for
 
+DECODE_CHUNK = 10  # decoder steps per compiled call (`Backbone.decode`)
+
 
 class Samples(NamedTuple):
     quaternions: Tensor  # (B, K, T, J, 4) local unit quaternions
@@ -72,6 +74,9 @@ class Backbone(L.LightningModule):
         hold_constant: whether the decoder holds those rotations (SPEC 3.1); false
             predicts every joint freely (an ablation; checkpoints written before
             this option have no `constants` and hold nothing).
+        compile: run the decoder steps, the losses and the sampled futures' forward
+            kinematics through torch.compile (the exact fast path; `fast`). Results
+            equal the eager ones up to floating-point reassociation.
     """
 
     def __init__(
@@ -88,6 +93,7 @@ class Backbone(L.LightningModule):
         skl_weight: float = 1.0,
         constants: Mapping | None = None,
         hold_constant: bool = True,
+        compile: bool = False,
     ):
         conditioning, kl_annealing, curriculum = map(
             _plain, (conditioning, kl_annealing, curriculum)
@@ -174,24 +180,89 @@ class Backbone(L.LightningModule):
         future (N, T, J, 4): the ground truth, for teacher forcing with
         probability p_tf per step and sequence, and for per-step posteriors;
         None when sampling. Returns poses (N, T, J, 4) and the per-step KL (N,).
+
+        Every random draw of the decoding is taken here, before the first step: the
+        teacher-forcing coins and the scheme's per-step noise (`Conditioning.step_noise`).
+        The steps themselves draw nothing, so the compiled decoder (`model.compile`) takes
+        exactly the eager decoder's draws. They run DECODE_CHUNK at a time, the compiled
+        function being one graph of DECODE_CHUNK steps; a last, shorter chunk runs eagerly.
         """
         n = h_z.shape[0]
-        x = last_pose.flatten(1)  # (N, P)
-        h = h_z
+        coins = None  # (T, N, 1): feed the truth at the next step; drawn only while p_tf > 0
+        if future is not None and p_tf > 0.0:
+            coins = torch.rand(steps, n, 1, device=h_z.device) < p_tf
+        elif future is not None and torch.is_grad_enabled():  # training after teacher forcing: the
+            coins = h_z.new_zeros(steps, n, 1, dtype=torch.bool)  # same graph, no draw
+        noise = self.conditioning.step_noise(steps, n, h_z)  # (T, N, D) or None
+        targets = future.flatten(2) if future is not None else None  # (N, T, P)
+        x, h = last_pose.flatten(1), h_z  # (N, P), (N, L)
         kl = h_z.new_zeros(n)
         poses = []
+        for start in range(0, steps, DECODE_CHUNK):
+            stop = min(start + DECODE_CHUNK, steps)
+            run = self.fast("decode_steps") if stop - start == DECODE_CHUNK else self.decode_steps
+            x, h, chunk, chunk_kl = run(
+                x,
+                h,
+                None if targets is None else targets[:, start:stop],
+                None if coins is None else coins[start:stop],
+                None if noise is None else noise[start:stop],
+                stop - start,
+            )
+            poses.append(chunk)
+            kl = kl + chunk_kl
+        return torch.cat(poses, dim=1).view(n, steps, self.n_joints, 4), kl
+
+    def decode_steps(
+        self,
+        x: Tensor,
+        h: Tensor,
+        targets: Tensor | None,
+        coins: Tensor | None,
+        noise: Tensor | None,
+        steps: int,
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """`steps` decoder steps, deterministic given their draws (see `decode`).
+
+        x (N, P) the previous pose, h (N, L) the state; targets (N, steps, P) the truth or
+        None; coins (steps, N, 1) teacher forcing or None; noise (steps, N, D) or None.
+        Returns the last input pose, the state, the poses (N, steps, P) and the KL (N,).
+        """
+        n = h.shape[0]
+        kl = h.new_zeros(n)
+        poses = []
         for k in range(steps):
-            target = future[:, k].flatten(1) if future is not None else None  # (N, P)
-            extra, step_kl = self.conditioning.step_input(x, target)  # (N, D), (N,)
-            h = self.decoder(torch.cat([x, extra], dim=-1), h)  # (N, L)
+            target = targets[:, k] if targets is not None else None  # (N, P)
+            if self.conditioning.step_input_size:
+                extra, step_kl = self.conditioning.step_input(x, target, noise[k])  # (N, D), (N,)
+                x_in, kl = torch.cat([x, extra], dim=-1), kl + step_kl
+            else:
+                x_in = x
+            h = self.decoder(x_in, h)  # (N, L)
             pose = self.hold((x + self.pose_head(h)).view(n, self.n_joints, 4)).flatten(1)
             poses.append(pose)
-            kl = kl + step_kl
-            x = pose
-            if target is not None and p_tf > 0.0:
-                use_truth = torch.rand(n, 1, device=h.device) < p_tf  # (N, 1)
-                x = torch.where(use_truth, target, pose)
-        return torch.stack(poses, dim=1).view(n, steps, self.n_joints, 4), kl
+            x = pose if coins is None else torch.where(coins[k], target, pose)
+        return x, h, torch.stack(poses, dim=1), kl
+
+    # ---------------------------------------------------------------- compiled path
+    def fast(self, name: str):
+        """The method `name`, compiled with torch.compile when `model.compile` is on (else as it is).
+
+        Compiled once per model and method; the graphs are deterministic functions of their
+        inputs (no random draws inside), so the compiled path gives the eager path's results
+        up to floating-point reassociation (tests/model/test_compiled.py).
+        """
+        method = getattr(self, name)
+        if not self.hparams.get("compile", False):
+            return method
+        compiled = self.__dict__.setdefault("_compiled", {})
+        if name not in compiled:
+            compiled[name] = torch.compile(method, fullgraph=True)
+        return compiled[name]
+
+    def __getstate__(self) -> dict:
+        # Compiled functions are bound to this instance: a copy compiles its own.
+        return {k: v for k, v in super().__getstate__().items() if k != "_compiled"}
 
     def forward(self, observed: Tensor, future: Tensor, p_tf: float = 0.0) -> tuple[Tensor, Tensor]:
         """Posterior reconstruction: (B, t, J, 4), (B, T, J, 4) -> predicted (B, T, J, 4), KL (B,)."""
@@ -214,7 +285,7 @@ class Backbone(L.LightningModule):
 
     def losses(self, predicted: Tensor, future: Tensor, kl: Tensor) -> dict[str, Tensor]:
         """L_rot, L_skl and KL, each averaged over the batch (see the module docstring)."""
-        terms = self.sequence_losses(predicted, future)
+        terms = self.fast("sequence_losses")(predicted, future)
         return {"rot": terms["rot"].mean(), "skl": terms["skl"].mean(), "kl": kl.mean()}
 
     def reconstruction(self, terms: dict[str, Tensor]) -> Tensor:
@@ -242,7 +313,11 @@ class Backbone(L.LightningModule):
         last = observed[:, -1:].expand(b, k, self.n_joints, 4).flatten(0, 1)  # (B K, J, 4)
         poses, _ = self.decode(h_z, last, steps)  # (B K, T, J, 4)
         quaternions = poses.view(b, k, steps, self.n_joints, 4)
-        return Samples(quaternions, self.skeleton.forward_kinematics(quaternions))
+        return Samples(quaternions, self.fast("positions")(quaternions))
+
+    def positions(self, quaternions: Tensor) -> Tensor:
+        """Forward kinematics of local quaternions: (..., J, 4) -> (..., J, 3), root at the origin."""
+        return self.skeleton.forward_kinematics(quaternions)
 
     def noise_weight_norms(self) -> dict[str, float]:
         """Norms of the weights acting on z and on the condition, and their ratio (SPEC 5).

@@ -112,6 +112,10 @@ class Skeleton:
         )
         offsets = self.offsets_like(rotations)  # (J, 3)
         has_children = [bool(k) for k in self.children()]
+        # Compiled (model.compile), the 3x3 products are written out as broadcast sums, which
+        # inductor fuses into a few loops over the frames; as matmuls it calls a batched GEMM of
+        # 3x3 matrices per joint, slower than eager. Eager keeps the matmuls (fewer, faster kernels).
+        vecmat, matmat = (_vecmat_sum, _matmat_sum) if torch.compiler.is_compiling() else (torch.matmul,) * 2
         positions: list[torch.Tensor] = []  # J x (..., 3)
         world: list[torch.Tensor | None] = []  # J x (..., 3, 3), None for leaves
         # One unbind rather than a select per joint: its backward is one stack, not J zero-filled
@@ -122,8 +126,8 @@ class Skeleton:
                 world.append(local)
                 continue
             parent_world = world[p]
-            positions.append(offsets[j] @ parent_world + positions[p])
-            world.append(local @ parent_world if has_children[j] else None)
+            positions.append(vecmat(offsets[j], parent_world) + positions[p])
+            world.append(matmat(local, parent_world) if has_children[j] else None)
         return torch.stack(positions, dim=-2)
 
     def forward_kinematics(
@@ -184,6 +188,16 @@ class Skeleton:
         identity = torch.zeros_like(rotations[..., :1, :])
         identity[..., 0] = 1.0
         return torch.cat((identity, rotations[..., 1:, :]), dim=-2)
+
+
+def _vecmat_sum(v: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
+    """v @ m for a row vector v (3,) and matrices m (..., 3, 3), as a broadcast sum."""
+    return (v[:, None] * m).sum(-2)
+
+
+def _matmat_sum(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """a @ b for matrices (..., 3, 3), as a broadcast sum."""
+    return (a[..., :, :, None] * b[..., None, :, :]).sum(-2)
 
 
 # Human3.6M, SPEC 2.1: offsets in millimetres, stored in metres.

@@ -250,3 +250,12 @@ def test_gradcheck_forward_kinematics():
     assert torch.autograd.gradcheck(H36M_SKELETON.forward_kinematics, (q_h36m,))
     frames = torch.randn(1, 3 + 3 * 5, dtype=F64, requires_grad=True)
     assert torch.autograd.gradcheck(small.forward_kinematics_expmap, (frames, True))
+
+
+def test_the_broadcast_products_of_compiled_forward_kinematics_are_matmuls():
+    from stochmotion.skeleton import _matmat_sum, _vecmat_sum
+
+    a, b, v = torch.randn(5, 7, 3, 3), torch.randn(5, 7, 3, 3), torch.randn(3)
+    assert torch.allclose(_matmat_sum(a, b), a @ b, atol=1e-6)
+    assert torch.allclose(_vecmat_sum(v, b), v @ b, atol=1e-6)
+    assert not torch.allclose(_matmat_sum(a, b), b @ a, atol=1e-3)  # the order of the product matters

@@ -145,6 +145,31 @@ def test_resume_restores_every_schedule_and_continues_in_place(tmp_path):
         train(OmegaConf.create({"resume": str(tmp_path)}))
 
 
+def test_the_compiled_path_resumes_and_matches_eager(tmp_path):
+    """model.compile=true, interrupted and resumed, ends where the eager run ends (one compiled chunk of 10 steps)."""
+    options = ("conditioning=walker", "data.n_predicted=10")
+    eager, _ = train(compose_train(tmp_path / "eager", *options, "model.compile=false"))
+    interrupted = tmp_path / "compiled"
+    train(compose_train(interrupted, *options, "model.compile=true", "trainer.max_epochs=1"))
+    config = OmegaConf.load(interrupted / "config.yaml")
+    assert config.model.compile is True
+    config.trainer.max_epochs = 2
+    OmegaConf.save(config, interrupted / "config.yaml")
+    resumed, objects = train(OmegaConf.create({"resume": str(interrupted)}))
+    assert "decode_steps" in objects["model"].__dict__["_compiled"]
+    assert resumed["global_step"] == eager["global_step"] == 4
+    for key in ("val/elbo", "kl_train_final"):
+        assert resumed[key] == pytest.approx(eager[key], rel=1e-4)
+
+
+def test_bf16_mixed_precision_trains_close_to_fp32_and_is_recorded(tmp_path):
+    fp32, _ = train(compose_train(tmp_path / "fp32", "conditioning=mixmatch"))
+    bf16, _ = train(compose_train(tmp_path / "bf16", "conditioning=mixmatch", "trainer.precision=bf16-mixed"))
+    assert OmegaConf.load(tmp_path / "bf16" / "config.yaml").trainer.precision == "bf16-mixed"
+    assert bf16["val/elbo"] != fp32["val/elbo"]  # the forward pass did run in bfloat16
+    assert bf16["val/elbo"] == pytest.approx(fp32["val/elbo"], rel=0.03)
+
+
 def test_mixmatch_uses_its_noise_and_the_deterministic_model_cannot(tmp_path):
     """After 300 steps, h_z differs across samples of one condition for M&M and not for `none`."""
     spreads = {}

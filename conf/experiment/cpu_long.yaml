@@ -18,6 +18,7 @@ data:
   val_windows: 640
 
 model:
+  compile: true  # the exact fast path (docs/performance.md); model.compile=false for eager
   hidden_size: 128
   lr: 1.0e-3
   teacher_forcing_epochs: 80  # P_tf reaches 0 at 4K of 20K iterations

@@ -13,6 +13,7 @@ data:
   windows_per_epoch: 6400  # 100 iterations an "epoch" (the unit of the teacher-forcing schedule)
 
 model:
+  compile: true  # the exact fast path (docs/performance.md); model.compile=false for eager
   hidden_size: 1024
   lr: 1.0e-3
   teacher_forcing_epochs: 200  # P_tf reaches 0 at 20K iterations

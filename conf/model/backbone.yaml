@@ -20,3 +20,6 @@ skl_weight: 1.0
 # their value, exp-map columns constant at zero keep their quaternion component at zero.
 # false predicts every joint freely (an ablation). train.py fills in model.constants.
 hold_constant: true
+# The exact fast path: decoder steps, losses and the samples' forward kinematics through
+# torch.compile (docs/performance.md). On in experiment=cpu_small, cpu_long and paper_*.
+compile: false

@@ -9,6 +9,8 @@ accelerator: cpu
 devices: 1
 num_nodes: 1
 gradient_clip_val: 5.0
+# 32-true, or bf16-mixed: the forward pass and losses under bfloat16 autocast (docs/performance.md).
+precision: 32-true
 gradient_clip_algorithm: norm
 log_every_n_steps: 5
 check_val_every_n_epoch: 1

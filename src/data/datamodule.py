@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 
 from stochmotion.data import synthetic
 from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
-from stochmotion.data.prepare import PrepareSettings, PreparedRelease, load_release
+from stochmotion.data.prepare import PreparedRelease, PrepareSettings, load_release
 from stochmotion.geometry import quat_sign_continuity, release_to_quat
 from stochmotion.skeleton import Skeleton, skeleton_for
 
