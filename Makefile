@@ -24,7 +24,7 @@ REPRODUCE_SCALE ?= cpu_small
 # reproduce-cpu covers both datasets unless DATASET is given on the command line or environment.
 REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
-.PHONY: install train test data tables bench lint clean
+.PHONY: install train test data tables bench gpu-wheelhouse lint clean
 .PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
 
 install: $(STAMP)
@@ -69,6 +69,13 @@ reproduce-cpu-long: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out $(OUT)/bench.json
+
+# make gpu-wheelhouse: wheels of what a GPU machine's Python lacks (bench/gpu_check.sh installs them).
+GPU_PYTHON_VERSION ?= 3.12
+gpu-wheelhouse: $(STAMP)
+	$(PY) -m pip download --no-deps --only-binary=:all: --python-version $(GPU_PYTHON_VERSION) --implementation cp \
+		--platform manylinux2014_x86_64 -d wheelhouse hydra-core==1.3.8 omegaconf==2.3.1 roma==1.8.0
+	$(PY) -m pip wheel --no-deps -w wheelhouse antlr4-python3-runtime==4.9.3
 
 lint: $(STAMP)
 	$(PY) -m ruff check src baselines metrics tests bench train.py evaluate.py

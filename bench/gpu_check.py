@@ -1,13 +1,15 @@
-"""Paper-configuration training speed on a GPU, with the options that matter there (issue: GPU path).
+"""Training speed on a GPU at the paper configuration and cpu_small, the variants of `make bench`.
 
-    bash bench/gpu_check.sh            # on a machine with CUDA; about 2-4 minutes
-    python bench/gpu_check.py --device cpu --iterations 1 --variants fp32   # a dry run of the code path
+    bash bench/gpu_check.sh            # on a machine with CUDA; about 5 minutes
+    python bench/gpu_check.py --device cpu --iterations 1 --variants eager   # a dry run of the code path
 
-Trains Mix-and-Match at the paper configuration (GRUs of 1024, batch 64,
-16 -> 60 frames) for a bounded number of iterations per variant and prints
-iterations per second: fp32, TF32 matmuls, bf16 autocast, and TF32 with the
-decoder step compiled by torch.compile. Results go to reports/gpu_check.json
-with the card's name, torch and CUDA versions and the git commit.
+Trains Mix-and-Match (GRUs of 1024 and of 128, batch 64, 16 -> 60 frames) for a bounded
+number of iterations per variant and prints iterations per second: eager fp32, eager with
+TF32 matmuls, the exact fast path (`model.compile`: decoder steps, losses and forward
+kinematics through torch.compile), the same with CUDA graphs (torch.compile's
+"reduce-overhead" mode), and bf16 autocast (`trainer.precision=bf16-mixed`) eager and
+compiled. A variant that fails is reported with its error. Results go to
+reports/gpu_check.json with the card's name, torch and CUDA versions and the git commit.
 """
 
 from __future__ import annotations
@@ -23,7 +25,16 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import build_model, git_commit, machine, plain_step_function, random_batch  # noqa: E402
 
-VARIANTS = ("fp32", "tf32", "bf16", "tf32_compile")
+# name: (compile mode or None for eager, TF32 matmuls, bf16 autocast)
+VARIANTS = {
+    "eager": (None, False, False),
+    "tf32": (None, True, False),
+    "compiled": ("default", False, False),
+    "compiled_cudagraphs": ("reduce-overhead", False, False),
+    "bf16_eager": (None, False, True),
+    "bf16": ("default", False, True),
+}
+SIZES = {"paper": 1024, "cpu_small": 128}
 
 
 def synchronize(device: torch.device) -> None:
@@ -31,26 +42,24 @@ def synchronize(device: torch.device) -> None:
         torch.cuda.synchronize()
 
 
-def run_variant(name: str, device: torch.device, iterations: int, warmup: int) -> dict:
-    torch.backends.cuda.matmul.allow_tf32 = name.startswith("tf32")
-    torch.backends.cudnn.allow_tf32 = name.startswith("tf32")
+def run_variant(name: str, hidden: int, device: torch.device, iterations: int, warmup: int) -> dict:
+    mode, tf32, bf16 = VARIANTS[name]
+    torch.backends.cuda.matmul.allow_tf32 = tf32
+    torch.backends.cudnn.allow_tf32 = tf32
     torch.manual_seed(0)
-    model = build_model(1024).to(device)
-    if name.endswith("compile"):
-        model.decoder = torch.compile(model.decoder)
-        model.pose_head = torch.compile(model.pose_head)
+    model = build_model(hidden, compiled=mode is not None).to(device)
+    if mode not in (None, "default"):
+        model.compile_mode = mode
     batch = {k: v.to(device) for k, v in random_batch(64).items()}
-    step = plain_step_function(model)
-    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=name == "bf16")
+    step = plain_step_function(model, bf16=bf16, device_type=device.type)
     started = time.perf_counter()
-    with autocast:
-        for _ in range(warmup):
-            step(batch)
-        synchronize(device)
-        warm = time.perf_counter()
-        for _ in range(iterations):
-            step(batch)
-        synchronize(device)
+    for _ in range(warmup):  # the first compiles
+        step(batch)
+    synchronize(device)
+    warm = time.perf_counter()
+    for _ in range(iterations):
+        step(batch)
+    synchronize(device)
     done = time.perf_counter()
     return {"iterations_per_second": iterations / (done - warm), "warmup_seconds": warm - started, "iterations": iterations}
 
@@ -60,7 +69,8 @@ def main() -> int:
     parser.add_argument("--device", default="cuda")
     parser.add_argument("--iterations", type=int, default=30)
     parser.add_argument("--warmup", type=int, default=3)
-    parser.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=VARIANTS)
+    parser.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--sizes", nargs="*", default=list(SIZES), choices=list(SIZES))
     parser.add_argument("--out", default="reports/gpu_check.json")
     args = parser.parse_args()
     device = torch.device(args.device)
@@ -75,12 +85,19 @@ def main() -> int:
         "cuda": torch.version.cuda,
         "variants": {},
     }
-    for name in args.variants:
-        try:
-            result["variants"][name] = run_variant(name, device, args.iterations, args.warmup)
-        except Exception as error:  # a variant the card or build does not support is reported, not fatal
-            result["variants"][name] = {"error": f"{type(error).__name__}: {error}"}
-        print(f"{name:14s} {result['variants'][name]}", flush=True)
+    for size in args.sizes:
+        for name in args.variants:
+            key = f"{size}_{name}"
+            try:
+                result["variants"][key] = run_variant(name, SIZES[size], device, args.iterations, args.warmup)
+            except Exception as error:  # a variant the card or build does not support is reported, not fatal
+                result["variants"][key] = {"error": f"{type(error).__name__}: {str(error)[:500]}"}
+            print(f"{key:30s} {result['variants'][key]}", flush=True)
+        eager = result["variants"].get(f"{size}_eager", {}).get("iterations_per_second")
+        for name in args.variants:
+            rate = result["variants"][f"{size}_{name}"].get("iterations_per_second")
+            if eager and rate:
+                result["variants"][f"{size}_{name}"]["speedup_over_eager"] = rate / eager
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))

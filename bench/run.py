@@ -8,15 +8,26 @@ and the command. Sections:
 
 - data: preparation of the full Human3.6M archive from a cold cache
   (target <= 60 s) and reload of the prepared cache (target <= 2 s).
-- train: training iterations per second at the paper configuration (GRUs
-  of 1024, batch 64, 16 -> 60 frames) and at `cpu_small` (GRUs of 128); the
-  machine's dense matmul throughput measured in the same run, the model's
-  analytic matmul FLOPs per iteration and their ratio (utilisation, target
-  >= 0.75 at the paper configuration); the full Lightning training step
-  against a plain PyTorch loop of the same model, batch and optimiser at
-  `cpu_small` (overhead ratio, target <= 1.10).
+- train: training iterations per second at cpu_small (GRUs of 128), H = 256 and the paper
+  configuration (GRUs of 1024), batch 64, 16 -> 60 frames, on one batch, for (a) eager fp32
+  (`_eager` keys), (b) the exact fast path, `model.compile` (unsuffixed keys), (c) bf16
+  mixed precision, compiled (`_bf16`) and eager (`_bf16_eager`); the fp32 and bf16 2048^2
+  matmul throughput measured next to every repetition; the model's analytic matmul FLOPs per
+  iteration and the utilisation of each variant against its dtype's peak (target >= 0.75 for
+  path (b) at the paper configuration); speedup_<config> = (b) / (a) (target >= 3 at
+  cpu_small), bf16_speedup_<config> = (c) / (a); the first steps' times (the compile, from an
+  empty inductor cache, and again for a twin whose graphs are cached); the training loss of
+  50 steps of eager and compiled twins on the same batches and draws (exact_path_loss_rel_diff,
+  target <= 1e-4); the full Lightning training step against a plain PyTorch loop of the same
+  model, batch and optimiser at `cpu_small` (overhead ratio, target <= 1.10).
+- runs: the wall time of a whole `python train.py experiment=cpu_small` run on Human3.6M with
+  model.compile=false and =true (cpu_small_run_speedup; the compiled run compiles from an
+  empty cache), and a 500-step cpu_small run in bf16-mixed against its fp32 twin
+  (bf16_val_elbo_rel_diff, target <= 3 %).
+- approaches: bench/approaches.py, the fast path's profile and the alternatives measured.
 - sampling: K = 50 futures for N conditions in one batched call against a
-  loop drawing one future at a time (speed-up, target >= 10); and the exp-map to
+  loop drawing one future at a time (speed-up, target >= 10), and through the exact fast path
+  (sampling_compiled_speedup); and the exp-map to
   quaternion conversion against roma's on a dataset-sized batch.
 - eval: wall time of `python evaluate.py run_dir=RUN` on a `cpu_small`
   Human3.6M run (target <= 600 s), every metric on: once with a cold
@@ -218,7 +229,7 @@ def matmul_flops_per_second(size: int = 2048, repeats: int = 5, dtype: torch.dty
     return out
 
 
-def plain_step_function(model, clip: float = 5.0, p_tf: float | None = None, bf16: bool = False):
+def plain_step_function(model, clip: float = 5.0, p_tf: float | None = None, bf16: bool = False, device_type: str = "cpu"):
     """One iteration of the training step's arithmetic, without Lightning.
 
     p_tf: the teacher-forcing probability (default the schedule's first, 1); bf16: the
@@ -231,7 +242,7 @@ def plain_step_function(model, clip: float = 5.0, p_tf: float | None = None, bf1
 
     def step(batch: dict) -> torch.Tensor:
         model.conditioning.set_variation(model.curriculum(state["step"]))
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        with torch.autocast(device_type, dtype=torch.bfloat16, enabled=bf16):
             predicted, kl = model(batch["observed"], batch["future"], p_tf)
             terms = model.losses(predicted, batch["future"], kl)
             loss = model.reconstruction(terms) + model.kl_annealing(state["step"]) * terms["kl"]
@@ -472,13 +483,20 @@ def bench_runs(args) -> dict:
     }
 
 
-SECTIONS = {"data": bench_data, "train": bench_train, "sampling": bench_sampling, "eval": bench_eval, "runs": bench_runs}
+def bench_approaches_section(args) -> dict:
+    from approaches import bench_approaches  # bench/approaches.py
+
+    return bench_approaches(args)
+
+
+SECTIONS = {"train": bench_train, "approaches": bench_approaches_section, "sampling": bench_sampling, "runs": bench_runs,
+            "data": bench_data, "eval": bench_eval}  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="reports/bench.json")
-    parser.add_argument("--only", nargs="*", choices=sorted(SECTIONS), default=sorted(SECTIONS))
+    parser.add_argument("--only", nargs="*", choices=list(SECTIONS), default=list(SECTIONS))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--merge", action="store_true", help="keep the figures of sections not run now (each section records its own command)")
     parser.add_argument("--paper-iterations", type=int, default=3, help="timed iterations at the paper configuration")
@@ -504,8 +522,8 @@ def main() -> None:
         result.update(SECTIONS[name](args))
         provenance[name] = {"command": command, "git_commit": result["git_commit"], "seconds": time.perf_counter() - started,
                             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=1))  # after every section: a later failure loses only its own
     print(f"{'figure':24s} {'median':>10s} {'min':>10s} {'max':>10s} {'target':>8s}")
     for key, value in result.items():
         if isinstance(value, dict) and "median" in value:

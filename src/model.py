@@ -40,6 +40,7 @@ from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
 from stochmotion.skeleton import skeleton_for
 
 DECODE_CHUNK = 10  # decoder steps per compiled call (`Backbone.decode`)
+RECOMPILE_LIMIT = 64  # graphs per compiled method (`Backbone.fast`)
 
 
 class Samples(NamedTuple):
@@ -256,8 +257,12 @@ class Backbone(L.LightningModule):
         if not self.hparams.get("compile", False):
             return method
         compiled = self.__dict__.setdefault("_compiled", {})
-        if name not in compiled:
-            compiled[name] = torch.compile(method, fullgraph=True)
+        if name not in compiled:  # compile_mode: torch.compile's mode, e.g. "reduce-overhead" (CUDA graphs)
+            # One graph per batch size, hidden size, skeleton, scheme, grad mode and autocast state,
+            # all of one code object: a process that trains, validates and samples several models
+            # (the benchmark, training curves) needs more than dynamo's default of 8.
+            torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
+            compiled[name] = torch.compile(method, fullgraph=True, mode=getattr(self, "compile_mode", None))
         return compiled[name]
 
     def __getstate__(self) -> dict:

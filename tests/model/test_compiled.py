@@ -12,7 +12,7 @@ import torch
 from stochmotion.geometry import quat_normalize
 from stochmotion.model import DECODE_CHUNK, Backbone
 
-B, t, J, H = 8, 4, 32, 16
+B, t, J, H = 16, 4, 32, 16  # the sizes of tests/test_train_cli.py TINY, whose compiled chunk graphs these share
 T = DECODE_CHUNK + 3  # one compiled chunk and an eager remainder
 SCHEMES = {
     "mixmatch": "stochmotion.mixmatch.MixAndMatch",
