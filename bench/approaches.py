@@ -24,9 +24,13 @@ from __future__ import annotations
 import time
 
 import torch
+from run import (  # bench/run.py (bench/ is on the path)
+    build_model,
+    plain_step_function,
+    random_batch,
+    summary,
+)
 from torch.nn import functional as F
-
-from run import build_model, plain_step_function, random_batch, summary  # noqa: I001 (bench/ is on the path)
 
 
 def median_ms(function, repeats: int) -> dict:
@@ -44,18 +48,18 @@ def profile(model, batch: dict, repeats: int) -> dict:
     observed, future = batch["observed"], batch["future"]
     parts: dict[str, list[float]] = {}
 
-    def timed(name: str, function):
+    def timed(name: str, function, *args):
         start = time.perf_counter()
-        out = function()
+        out = function(*args)
         parts.setdefault(name, []).append(1000 * (time.perf_counter() - start))
         return out
 
     for repeat in range(repeats + 2):  # two warm-ups
-        h_t = timed("encoders", lambda: model.encode(model.past_encoder, observed))
-        h_future = timed("encoders_future", lambda: model.encode(model.future_encoder, future))
-        h_z, kl = timed("posterior", lambda: model.conditioning.posterior(h_t, h_future))
-        predicted, step_kl = timed("decoder", lambda: model.decode(h_z, observed[:, -1], 60, future, 1.0))
-        terms = timed("losses", lambda: model.losses(predicted, future, kl + step_kl))
+        h_t = timed("encoders", model.encode, model.past_encoder, observed)
+        h_future = timed("encoders_future", model.encode, model.future_encoder, future)
+        h_z, kl = timed("posterior", model.conditioning.posterior, h_t, h_future)
+        predicted, step_kl = timed("decoder", model.decode, h_z, observed[:, -1], 60, future, 1.0)
+        terms = timed("losses", model.losses, predicted, future, kl + step_kl)
         loss = terms["rot"] + terms["skl"] + 0.5 * terms["kl"]
         optimizer.zero_grad(set_to_none=True)
         timed("backward", loss.backward)
@@ -128,7 +132,7 @@ def fk_batched_matmul(repeats: int) -> dict:
             losses = torch.compile(lambda p, f: sum(v.mean() for v in model.sequence_losses(p, f).values()), fullgraph=True, dynamic=False)
             torch._dynamo.reset()
 
-            def run():
+            def run(losses=losses):
                 predicted.grad = None
                 losses(predicted, future).backward()
 
