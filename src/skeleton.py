@@ -114,7 +114,7 @@ class Skeleton:
         has_children = [bool(k) for k in self.children()]
         # Compiled (model.compile), the 3x3 products are written out as broadcast sums, which
         # inductor fuses into a few loops over the frames; as matmuls it calls a batched GEMM of
-        # 3x3 matrices per joint, slower than eager. Eager keeps the matmuls (fewer, faster kernels).
+        # 3x3 matrices per joint, about twice as slow (bench: approaches.fk_batched_matmul). Eager keeps the matmuls.
         vecmat, matmat = (_vecmat_sum, _matmat_sum) if torch.compiler.is_compiling() else (torch.matmul,) * 2
         positions: list[torch.Tensor] = []  # J x (..., 3)
         world: list[torch.Tensor | None] = []  # J x (..., 3, 3), None for leaves
