@@ -198,9 +198,13 @@ def _is_training_config(path: Path) -> bool:
         return False
 
 
+ATTEMPT = ".attempt-"  # a run the reproduction moved aside (`<dir>.attempt-<time>`) and started again
+
+
 def _hidden(path: Path, root: Path) -> bool:
-    """Inside Hydra's records (.hydra/) or an evaluation's logs: not a result of its own."""
-    return any(part in (".hydra", "logs") for part in path.relative_to(root).parts)
+    """Inside Hydra's records (.hydra/), an evaluation's logs or an attempt moved aside: not a result of its own."""
+    parts = path.relative_to(root).parts
+    return any(part in (".hydra", "logs") or ATTEMPT in part for part in parts)
 
 
 def training_run_dirs(runs: Path) -> set[Path]:

@@ -179,7 +179,7 @@ class Reproduction:
         ]  # fmt: skip
 
     def train(self, dataset: str, method: str, setting: str | None = None, env: dict | None = None) -> bool:
-        from stochmotion.reports import training_status
+        from stochmotion.reports import ATTEMPT, training_status
 
         directory = self.run_dir(dataset, method, setting)
         label = self.label(method, setting)
@@ -191,7 +191,7 @@ class Reproduction:
             command = [sys.executable, "train.py", f"resume={quoted(directory)}"]
             return self.step("resume", dataset, label, command, env)
         if status != "absent" and not self.dry_run:
-            aside = directory.with_name(f"{directory.name}.attempt-{time.strftime('%Y%m%d-%H%M%S')}")
+            aside = directory.with_name(f"{directory.name}{ATTEMPT}{time.strftime('%Y%m%d-%H%M%S')}")
             shutil.move(directory, aside)
             print(f"= {directory}: {status} without a checkpoint, moved to {aside}")
         return self.step("train", dataset, label, self.train_command(dataset, method, directory, setting), env)

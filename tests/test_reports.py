@@ -349,3 +349,9 @@ def test_table1_shows_real_motion_and_zero_velocity_as_reference_rows(runs, tmp_
     assert table.loc["real_motion", "cmu/quality/status"] == "missing"  # no CMU evaluation of it
     markdown = (tmp_path / "out" / "table1.md").read_text()
     assert "| Real motion (reference) | 0.000 | 0.490 |" in markdown and "h36m_real_motion" in markdown
+
+
+def test_an_attempt_the_reproduction_moved_aside_is_not_a_result(tmp_path):
+    fake_run(tmp_path, "mixmatch-seed0", "mixmatch", "h36m", 0)
+    fake_run(tmp_path, "mixmatch-seed0.attempt-20261215-120000", "mixmatch", "h36m", 0)
+    assert [r.path.name for r in collect(tmp_path)] == ["mixmatch-seed0"]
