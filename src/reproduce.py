@@ -15,7 +15,9 @@ tables and figures (`python -m stochmotion.reports`) and a record of the reprodu
 
 A scale with several settings (`Scale.settings`, e.g. cpu_long: two teacher-forcing lengths)
 trains every method under each of them, in `RUNS/<dataset>/<experiment>/<method>-seed<seed>/`;
-the report gives one table per setting. `--jobs N` trains N runs at a time, each with its share
+the report gives one table per setting. `--settings A` trains and reports setting A alone, into
+`OUT/A/` by default (`reports/cpu_long/cpu_long/`), so that the settings of a scale too long for
+one sitting can be run one at a time and each report stands on its own. `--jobs N` trains N runs at a time, each with its share
 of the cores (`OMP_NUM_THREADS`); evaluations run one at a time.
 
 Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` and
@@ -35,6 +37,7 @@ times per dataset, method and step.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -350,6 +353,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--report-arg", action="append", default=[], help="extra python -m stochmotion.reports option")
     parser.add_argument("--no-curves", action="store_true", help="skip the Fig. 5-6 training curves")
     parser.add_argument("--curves-on", default="h36m", help="datasets whose runs get Fig. 5-6 curves (default h36m)")
+    parser.add_argument("--settings", help="comma-separated subset of the scale's settings (default all); "
+                        "the report goes to OUT/<settings> unless --out is given")
     parser.add_argument("--jobs", type=int, default=1, help="training runs at a time, the cores shared out (default 1)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
     args = parser.parse_args(argv)  # fmt: skip
@@ -359,10 +364,19 @@ def main(argv: list[str] | None = None) -> int:
     if unknown or len(sources) != len(args.source):
         print(f"error: unknown methods {unknown} or a --source without DATASET=PATH", file=sys.stderr)
         return 2
+    scale = SCALES[args.scale]
+    if args.settings:
+        settings = tuple(s for s in args.settings.split(",") if s)
+        if not settings or set(settings) - set(scale.settings):
+            print(f"error: --settings {args.settings}: the {scale.name} scale has {', '.join(scale.settings) or 'no settings'}",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        scale = dataclasses.replace(scale, settings=settings)
     runs = Path(args.runs or f"runs/{args.scale}").resolve()
-    out = Path(args.out or f"reports/{args.scale}").resolve()
-    reproduction = Reproduction(SCALES[args.scale], runs, out, args.seed, sources, tuple(args.train_arg),
-                                tuple(args.eval_arg), not args.no_curves, args.dry_run, tuple(args.report_arg),
+    out = Path(args.out or f"reports/{args.scale}" + (f"/{'+'.join(scale.settings)}" if args.settings else "")).resolve()
+    report_args = tuple(args.report_arg) + (("--setting", scale.settings[0]) if args.settings and len(scale.settings) == 1 else ())
+    reproduction = Reproduction(scale, runs, out, args.seed, sources, tuple(args.train_arg),
+                                tuple(args.eval_arg), not args.no_curves, args.dry_run, report_args,
                                 tuple(args.curves_on.split(",")), args.jobs)  # fmt: skip
     started = time.time()
     command = shlex.join([sys.executable, "-m", "stochmotion.reproduce", *(sys.argv[1:] if argv is None else argv)])

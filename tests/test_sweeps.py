@@ -170,3 +170,19 @@ def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(t
             directory = reproduce.run_dir(tmp_path / "runs", "h36m", method, 0, setting)
             assert directory.parent.name == setting
             assert any(f"experiment={setting} " in line and f"hydra.run.dir={directory}" in line for line in trained)
+
+
+def test_one_setting_of_a_scale_trains_and_reports_alone_into_its_own_folder(tmp_path, capsys):
+    args = ["--scale", "cpu_long", "--dataset", "h36m", "--methods", "yan,mixmatch", "--runs", str(tmp_path / "runs"),
+            "--out", str(tmp_path / "out"), "--dry-run"]  # fmt: skip
+    assert reproduce.main([*args, "--settings", "cpu_long_short_tf"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    trained = [line for line in printed if " train.py " in line]
+    assert len(trained) == 2 and all("experiment=cpu_long_short_tf " in line for line in trained)
+    report = next(line for line in printed if "stochmotion.reports" in line)
+    assert "--setting cpu_long_short_tf" in report
+    assert reproduce.main([*args, "--settings", "cpu_small"]) == 2  # not a setting of cpu_long
+    assert "has cpu_long, cpu_long_short_tf" in capsys.readouterr().err
+    default_out = reproduce.main(["--scale", "cpu_long", "--dataset", "h36m", "--methods", "yan", "--dry-run",
+                                  "--runs", str(tmp_path / "runs"), "--settings", "cpu_long"])  # fmt: skip
+    assert default_out == 0 and f"--out {ROOT / 'reports' / 'cpu_long' / 'cpu_long'}" in capsys.readouterr().out
