@@ -65,8 +65,9 @@ reproduce-cpu: $(STAMP)
 # make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
 # SETTINGS=cpu_long (or cpu_long_short_tf): one teacher-forcing length alone, reported into
 # reports/cpu_long/<setting>/ (about 100 minutes on 2 cores for Yan and Mix-and-Match).
+LONG_METHODS := yan,mixmatch
 reproduce-cpu-long: $(STAMP)
-	$(PY) -m stochmotion.reproduce --scale cpu_long --dataset h36m --methods $(or $(METHODS),yan,mixmatch) \
+	$(PY) -m stochmotion.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
 		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) --runs $(RUNS)/cpu_long \
 		$(if $(SETTINGS),--settings $(SETTINGS) --out $(OUT)/cpu_long/$(SETTINGS),--out $(OUT)/cpu_long) $(ARGS)
 

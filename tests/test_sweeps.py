@@ -186,3 +186,13 @@ def test_one_setting_of_a_scale_trains_and_reports_alone_into_its_own_folder(tmp
     default_out = reproduce.main(["--scale", "cpu_long", "--dataset", "h36m", "--methods", "yan", "--dry-run",
                                   "--runs", str(tmp_path / "runs"), "--settings", "cpu_long"])  # fmt: skip
     assert default_out == 0 and f"--out {ROOT / 'reports' / 'cpu_long' / 'cpu_long'}" in capsys.readouterr().out
+
+
+def test_make_reproduce_cpu_long_trains_both_methods_unless_told_otherwise():
+    def dry(*variables: str) -> str:
+        return subprocess.run(["make", "-n", "reproduce-cpu-long", *variables], cwd=ROOT, capture_output=True,
+                              text=True, check=True).stdout  # fmt: skip
+
+    assert "--methods yan,mixmatch " in dry() and "--out reports/cpu_long " in dry()
+    assert "--methods yan,walker " in dry("METHODS=yan,walker")
+    assert "--settings cpu_long --out reports/cpu_long/cpu_long" in dry("SETTINGS=cpu_long")
