@@ -21,7 +21,7 @@ class AdditiveNoise(Conditioning):
         z = torch.randn(*h.shape[:-1], self.noise_size, device=h.device)
         return h + self.noise_transform(z)
 
-    def posterior(self, h_t: Tensor, h_future: Tensor) -> ConditioningOutput:
+    def posterior(self, h_t: Tensor, h_future: Tensor | None) -> ConditioningOutput:
         return ConditioningOutput(self._perturb(h_t), h_t.new_zeros(h_t.shape[0]))
 
     def prior(self, h_t: Tensor, k: int) -> Tensor:

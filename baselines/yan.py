@@ -8,6 +8,7 @@ fixed, both placements give every unit a fixed role, and the noise-weight
 ratio (SPEC 5) is exact.
 """
 
+import torch
 from torch import Tensor
 
 from stochmotion.mixmatch import MixAndMatch
@@ -18,7 +19,8 @@ class Concatenation(MixAndMatch):
 
     samples_index_sets = False
 
-    def draw_indices(self, n_sets: int | None = None) -> tuple[Tensor, Tensor]:
+    def draw_indices(self, n_sets: int | None = None, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+        """I0 every time: nothing is drawn."""
         return self.canonical_indices(n_sets)
 
     def set_variation(self, fraction: float) -> None:

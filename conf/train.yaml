@@ -25,6 +25,11 @@ resume: null
 overwrite: false
 # Where this run writes config.yaml, checkpoints/, csv/ and metrics.json.
 run_dir: ${hydra:runtime.output_dir}
+# Several processes (trainer=ddp; docs/training.md "Several processes").
+distributed:
+  # How long the ranks wait for each other: at start-up for rank 0's run directory, and in
+  # every collective of the process group (a rank that hangs fails the job after this long).
+  timeout_s: 300
 
 # Refuse an existing run directory before Hydra writes into it; end a sweep with failed
 # jobs with a non-zero status (docs/reliability.md).

@@ -29,17 +29,37 @@ class RNGState(Callback):
     epoch's data order restarts). Lightning itself restores the model, the
     optimiser and the loop counters, of which every schedule is a function
     (`stochmotion.schedules`).
+
+    With several ranks the streams are seeded from (seed, epoch, rank), so the
+    noise and the teacher-forcing coins differ between ranks (rank 0 draws what
+    one process would), while the draws that all ranks of a step share (the
+    conditioning's `shared_generator`: Mix-and-Match's index set) come from a
+    generator seeded from (seed, global step) at every step.
     """
 
     def __init__(self, seed: int = 0):
         self.seed = seed
         self._pending: dict | None = None
 
+    def stream_seed(self, epoch: int, rank: int = 0) -> int:
+        """The seed of the Python, NumPy and torch streams of `rank` in `epoch`."""
+        return (self.seed + 1_000_003 * epoch + 7_919 * rank) % 2**32
+
+    def shared_seed(self, step: int) -> int:
+        """The seed of the draws shared by every rank at training step `step`."""
+        return (0x9E3779B97F4A7C15 * (self.seed + 1) + step) % 2**63
+
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx: int) -> None:
         if batch_idx == 0:
-            L.seed_everything(
-                (self.seed + 1_000_003 * trainer.current_epoch) % 2**32, verbose=False
-            )
+            L.seed_everything(self.stream_seed(trainer.current_epoch, trainer.global_rank), verbose=False)
+        conditioning = getattr(pl_module, "conditioning", None)
+        if trainer.world_size > 1 and conditioning is not None:
+            generator = conditioning.shared_generator or torch.Generator(device=pl_module.device)
+            conditioning.shared_generator = generator.manual_seed(self.shared_seed(trainer.global_step))
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        if getattr(pl_module, "conditioning", None) is not None:
+            pl_module.conditioning.shared_generator = None
 
     def state_dict(self) -> dict:
         # Tensors and plain Python values only, so checkpoints load with torch.load(weights_only=True).

@@ -68,6 +68,10 @@ class Conditioning(nn.Module):
     """
 
     step_input_size: int = 0  # width of the extra decoder input per step
+    encodes_future: bool = False  # whether `posterior` reads h_future, the future encoder's output
+    # Under DDP the generator of the draws that every rank of a training step shares (Mix-and-Match's
+    # index set: one mini-batch, one I), set by `stochmotion.callbacks.RNGState`; None: the global stream.
+    shared_generator: torch.Generator | None = None
 
     def __init__(self, hidden_size: int, pose_size: int):
         super().__init__()
@@ -83,8 +87,11 @@ class Conditioning(nn.Module):
         """
         return options
 
-    def posterior(self, h_t: Tensor, h_future: Tensor) -> ConditioningOutput:
-        """Training / ELBO path: (B, L), (B, L) -> h_z (B, L), kl (B,)."""
+    def posterior(self, h_t: Tensor, h_future: Tensor | None) -> ConditioningOutput:
+        """Training / ELBO path: (B, L), (B, L) -> h_z (B, L), kl (B,).
+
+        h_future is None for a scheme whose `encodes_future` is False.
+        """
         return ConditioningOutput(h_t, h_t.new_zeros(h_t.shape[0]))
 
     def prior(self, h_t: Tensor, k: int) -> Tensor:

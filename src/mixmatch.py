@@ -71,6 +71,7 @@ class MixAndMatch(Conditioning):
     """
 
     samples_index_sets = True  # evaluation may split diversity into noise vs index parts
+    encodes_future = True  # the posterior reads h_future
 
     def __init__(
         self,
@@ -124,12 +125,15 @@ class MixAndMatch(Conditioning):
             order = order.expand(n_sets, -1)
         return order[..., : self.n_sampled], order[..., self.n_sampled :]
 
-    def draw_indices(self, n_sets: int | None = None) -> tuple[Tensor, Tensor]:
-        """Draw I under the current curriculum c: sorted (n,), (L - n,), or one per row with n_sets."""
+    def draw_indices(self, n_sets: int | None = None, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+        """Draw I under the current curriculum c: sorted (n,), (L - n,), or one per row with n_sets.
+
+        generator: where the draw comes from (default: the global torch stream).
+        """
         n, size = self.n_sampled, self.hidden_size
         shape = () if n_sets is None else (n_sets,)
-        scores = torch.rand(*shape, size, device=self.c.device)  # the lowest n scores form I
-        rank_in_i0 = torch.rand(*shape, n, device=self.c.device).argsort(-1).argsort(-1)
+        scores = torch.rand(*shape, size, device=self.c.device, generator=generator)  # the lowest n scores form I
+        rank_in_i0 = torch.rand(*shape, n, device=self.c.device, generator=generator).argsort(-1).argsort(-1)
         keep = rank_in_i0 < n - int(self.c)  # n - c random members of I0 stay in I
         scores[..., :n] = torch.where(keep, torch.full_like(scores[..., :n], -1.0), scores[..., :n])
         order = scores.argsort(-1)
@@ -159,7 +163,8 @@ class MixAndMatch(Conditioning):
         return self.decoder(self.merge_output(self.resblock(v), h_t, indices, complement))
 
     def posterior(self, h_t: Tensor, h_future: Tensor) -> ConditioningOutput:
-        indices, complement = self.draw_indices()  # one I for the whole mini-batch
+        # One I for the whole mini-batch; under DDP the same on every rank (`shared_generator`).
+        indices, complement = self.draw_indices(generator=self.shared_generator)
         self.last_indices = indices
         first, second = (h_future, h_t) if self.posterior_future_at_indices else (h_t, h_future)
         u = resample(first, second, indices, complement)  # (B, L)

@@ -122,6 +122,10 @@ class Backbone(L.LightningModule):
         self.conditioning: Conditioning = hydra.utils.instantiate(
             conditioning, hidden_size=hidden_size, pose_size=pose
         )
+        if not self.conditioning.encodes_future:
+            # Neither run nor trained (DDP needs every trained parameter in every step); kept so
+            # that every scheme's checkpoints have one layout.
+            self.future_encoder.requires_grad_(False)
         self.decoder = nn.GRUCell(pose + self.conditioning.step_input_size, hidden_size)
         self.pose_head = nn.Linear(hidden_size, pose)  # residual on the previous pose
         # Zero residual at initialisation: training starts from the zero-velocity baseline.
@@ -273,7 +277,7 @@ class Backbone(L.LightningModule):
         """Posterior reconstruction: (B, t, J, 4), (B, T, J, 4) -> predicted (B, T, J, 4), KL (B,)."""
         assert observed.shape[0] == future.shape[0], (observed.shape, future.shape)
         h_t = self.encode(self.past_encoder, observed)  # (B, L)
-        h_future = self.encode(self.future_encoder, future)  # (B, L)
+        h_future = self.encode(self.future_encoder, future) if self.conditioning.encodes_future else None  # (B, L)
         h_z, kl = self.conditioning.posterior(h_t, h_future)
         assert h_z.shape == h_t.shape and kl.shape == h_t.shape[:1], (h_z.shape, kl.shape)
         predicted, step_kl = self.decode(h_z, observed[:, -1], future.shape[1], future, p_tf)

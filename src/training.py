@@ -26,6 +26,12 @@ is appended to, after dropping the rows of the steps that will be run again.
 A new run refuses a directory that already holds a run (`overwrite=true`
 replaces it); `RunGuard` makes the same check before Hydra writes anything
 into it and ends a sweep with a non-zero status when one of its jobs failed.
+
+With several processes (`trainer=ddp`, docs/training.md) global rank 0 alone
+writes config.yaml, train.log, metrics.json, the checkpoints and the logs;
+the run directory and the guard's verdict are rank 0's, told to every rank at
+start-up (`stochmotion.distributed`); failure.json is written once, by the
+first rank that fails.
 """
 
 import csv
@@ -37,7 +43,7 @@ import shutil
 import sys
 import traceback
 from collections.abc import Sequence
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +55,9 @@ from hydra.experimental.callback import Callback as HydraCallback
 from hydra.types import RunMode
 from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities import rank_zero_only
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
+from stochmotion import distributed
 from stochmotion.callbacks import AtomicCheckpointIO, NonFiniteError
 from stochmotion.data.readers import DataFormatError
 from stochmotion.data.sources import DataSourceError
@@ -204,19 +211,31 @@ def is_multirun() -> bool:
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
-@rank_zero_only
 def record_failure(run_dir: Path, error: BaseException) -> None:
-    """RUN_DIR/failure.json: which job failed, with what overrides, the error and its traceback."""
+    """RUN_DIR/failure.json: which job failed, with what overrides, the error and its traceback.
+
+    Written by whichever rank fails first, once: a rank that fails because another one
+    did (its peer's connection closed) finds the file there and leaves it.
+    """
     job, overrides = run_dir.name, []
     if HydraConfig.initialized():
         overrides = list(HydraConfig.get().overrides.task)
-    _write_json(run_dir / FAILURE_FILE, {
+    payload = {
         "job": job,
         "overrides": overrides,
         "error": f"{type(error).__name__}: {error}",
         "traceback": "".join(traceback.format_exception(error)),
         "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-    })  # fmt: skip
+    }
+    if distributed.launch().world_size > 1:
+        payload["rank"] = rank_zero_only.rank  # the global rank, once Lightning has set up the processes
+    staged = write_text_atomically(run_dir / f".{FAILURE_FILE}.{os.getpid()}", json.dumps(payload, indent=2) + "\n")
+    try:
+        os.link(staged, run_dir / FAILURE_FILE)  # fails if another rank's is there
+    except FileExistsError:
+        log.info("%s already records an earlier failure; this one: %s", run_dir / FAILURE_FILE, payload["error"])
+    finally:
+        staged.unlink(missing_ok=True)
 
 
 def _checkpoint_step(checkpoint: Path) -> int:
@@ -275,15 +294,48 @@ class RunGuard(HydraCallback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        if config.get("resume"):
+        current = distributed.launch()
+        if current.launcher == "lightning" and not current.is_rank_zero:
+            # Started by rank 0 with rank 0's hydra.run.dir, after rank 0's guard; on another node
+            # the user gives it, since that node's time stamp would differ.
+            if not any(o.startswith("hydra.run.dir=") for o in OmegaConf.select(config, "hydra.overrides.hydra", default=[])):
+                _exit_with("Lightning's launcher on a node other than 0 (NODE_RANK > 0) needs hydra.run.dir=..., "
+                           "the same on every node; or start the ranks with torchrun or srun (docs/training.md)")
             return
         HydraConfig.instance().set_config(config)  # for ${hydra:...} in hydra.run.dir
-        try:
-            refuse_existing_run(Path(config.hydra.run.dir).absolute(), bool(config.get("overwrite")))
-        except RunExistsError as error:
-            _exit_with(str(error))
+        run_dir, error = str(Path(config.hydra.run.dir).absolute()), None
+        if current.is_rank_zero and not config.get("resume"):
+            try:
+                refuse_existing_run(Path(run_dir), bool(config.get("overwrite")))
+            except RunExistsError as refused:
+                error = str(refused)
+        if current.external and current.world_size > 1:
+            # Every rank started at once, each with its own time stamp: rank 0's verdict and directory hold.
+            decision = {"run_dir": run_dir, "error": error} if current.is_rank_zero else None
+            try:
+                decision = distributed.agree_on_start(current, decision, distributed.timeout_s(config))
+            except distributed.StartupError as lost:  # Hydra would turn an exception here into a warning
+                _exit_with(str(lost))
+            if decision["error"] and not current.is_rank_zero:
+                raise SystemExit(1)  # rank 0 says why
+            with read_write(config.hydra):
+                config.hydra.run.dir = decision["run_dir"]
+        if error:
+            _exit_with(error)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        current = distributed.launch()
+        if current.external and current.world_size > 1:
+            _exit_with(
+                f"a sweep (-m) started by {current.launcher} would run the whole sweep in each of its "
+                f"{current.world_size} processes; start the sweep once, with hydra/launcher=slurm and "
+                "several tasks per node, or start one torchrun or srun per run"
+            )
+        # submitit's SLURM launcher starts every rank of a job as a SLURM task (conf/hydra/launcher/slurm.yaml).
+        submitit = "submitit" in str(OmegaConf.select(config, "hydra.launcher._target_", default=""))
+        problem = trainer_problem(config, multirun=True, ranks_started_outside=submitit)
+        if problem:
+            _exit_with(problem)
         sweep = Path(config.hydra.sweep.dir).absolute()
         holding = [job.name for job in _jobs(sweep) if existing_run_entries(job)]
         if holding and not config.get("overwrite"):
@@ -318,11 +370,59 @@ def _exit_with(message: str) -> None:
     raise SystemExit(1)
 
 
+def trainer_problem(cfg: DictConfig, multirun: bool | None = None, ranks_started_outside: bool | None = None) -> str | None:
+    """Why `cfg.trainer` cannot run here as asked, or None.
+
+    Spawning strategies train in processes that cannot hand the trained model back to the
+    command that started them; Lightning's sampler replacement would split the windows that the
+    datamodule already shards over the ranks (`MotionDataModule`); Lightning's launcher starts
+    the other ranks by running the command line again, which in a sweep (-m) would start a
+    sweep per rank.
+
+    multirun: whether this is (part of) a sweep, default as Hydra says; ranks_started_outside:
+    whether something other than Lightning starts the ranks (torchrun, srun, submitit's SLURM
+    launcher), default as this process's environment says.
+    """
+    trainer = cfg.get("trainer") or {}
+    strategy = str(trainer.get("strategy", "auto"))
+    if strategy in distributed.SPAWNING_STRATEGIES:
+        return (f"trainer.strategy={strategy} is not supported: the spawned processes keep the trained model; "
+                "use trainer.strategy=ddp (Lightning's launcher, torchrun or srun; docs/training.md)")  # fmt: skip
+    processes = distributed.processes_per_node(trainer.get("devices", 1), str(trainer.get("accelerator", "cpu")))
+    several = processes * int(trainer.get("num_nodes", 1) or 1) > 1
+    if several and strategy.startswith("ddp") and trainer.get("use_distributed_sampler", True):
+        return ("trainer.use_distributed_sampler=true would split each rank's share of the windows again: "
+                "the datamodule shards them itself; keep it false (conf/trainer/ddp.yaml)")  # fmt: skip
+    multirun = is_multirun() if multirun is None else multirun
+    outside = distributed.launch().external if ranks_started_outside is None else ranks_started_outside
+    if several and multirun and not outside:
+        return ("trainer=ddp in a sweep (-m): Lightning's launcher would start a whole sweep per rank; use "
+                "hydra/launcher=slurm with several tasks per node, or torchrun / srun per run (docs/training.md)")
+    return None
+
+
+def _strategy(cfg: DictConfig):
+    """`cfg.trainer.strategy`; "ddp" as Lightning's DDPStrategy with the configured collective timeout."""
+    strategy = cfg.trainer.get("strategy", "auto")
+    if strategy != "ddp":
+        return strategy
+    from lightning.pytorch.strategies import DDPStrategy
+
+    return DDPStrategy(timeout=timedelta(seconds=distributed.timeout_s(cfg)))
+
+
 def final_metrics(cfg: DictConfig, trainer: L.Trainer, model: L.LightningModule) -> dict:
-    """metrics.json: the last validation losses, the training KL of the last epoch, checkpoints."""
+    """metrics.json: the last validation losses, the training KL of the last epoch, checkpoints.
+
+    Called on every rank: the validation losses are already means over the ranks (they are
+    logged with sync_dist); the training KL is averaged over them here.
+    """
     logged = {k: float(v) for k, v in trainer.callback_metrics.items()}
     metrics = {k: v for k, v in logged.items() if k.startswith("val/")}
-    metrics["kl_train_final"] = logged.get("train/kl_epoch", logged.get("train/kl_step"))
+    kl = logged.get("train/kl_epoch", logged.get("train/kl_step"))
+    if kl is not None and trainer.world_size > 1:
+        kl = float(trainer.strategy.reduce(torch.tensor(kl, device=trainer.strategy.root_device), reduce_op="mean"))
+    metrics["kl_train_final"] = kl
     metrics.update(
         seed=cfg.seed,
         global_step=trainer.global_step,
@@ -359,15 +459,18 @@ def train(cfg: DictConfig) -> tuple[dict, dict]:
         step = _checkpoint_step(checkpoint)
         log.info("Resuming %s from %s (step %d) with %s", run_dir, checkpoint, step, overrides or "its config")
         previous = run_status(run_dir)
-        if previous["status"] == "failed":
+        if previous["status"] == "failed" and distributed.launch().is_rank_zero:
             log.warning("The previous attempt failed (%s); this one replaces its %s", previous["error"], FAILURE_FILE)
-            (run_dir / FAILURE_FILE).unlink()
+            (run_dir / FAILURE_FILE).unlink(missing_ok=True)
         _trim_log(run_dir / LOG_FILE, step)
-    else:
+    elif distributed.launch().is_rank_zero:  # the other ranks follow rank 0's verdict (RunGuard)
         refuse_existing_run(Path(cfg.run_dir), bool(cfg.get("overwrite")))
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
+        problem = trainer_problem(cfg)
+        if problem:
+            raise ValueError(problem)
         return _fit(cfg, run_dir, checkpoint, overrides)
     except Exception as error:
         record_failure(run_dir, error)
@@ -392,7 +495,7 @@ def _fit(cfg: DictConfig, run_dir: Path, checkpoint: Path | None, overrides: lis
     callbacks = _instantiate_all(cfg.get("callbacks"))
     loggers = _instantiate_all(cfg.get("logger"))
     trainer: L.Trainer = hydra.utils.instantiate(
-        cfg.trainer, callbacks=callbacks, logger=loggers, plugins=[AtomicCheckpointIO()]
+        cfg.trainer, callbacks=callbacks, logger=loggers, plugins=[AtomicCheckpointIO()], strategy=_strategy(cfg)
     )
     objects = {"cfg": cfg, "datamodule": datamodule, "model": model, "trainer": trainer}
     objects.update(callbacks=callbacks, loggers=loggers)

@@ -5,7 +5,7 @@ source: null
 cache_dir: ${paths.cache_dir}
 n_observed: 16
 n_predicted: 60
-batch_size: 64
+batch_size: 64  # the global batch: with N DDP ranks, batch_size / N windows on each
 windows_per_epoch: 3200
 val_windows: 640
 odd_frame_augmentation: false

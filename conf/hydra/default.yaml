@@ -7,3 +7,10 @@ sweep:
   subdir: ${hydra.job.num}_${hydra:runtime.choices.conditioning}
 job:
   chdir: false
+# With several processes (docs/training.md) only global rank 0 writes Hydra's record
+# (.hydra/) and train.log; the other ranks log to the console only.
+output_subdir: ${stochmotion_on_rank_zero:.hydra,null}
+job_logging:
+  handlers:
+    file:
+      filename: ${stochmotion_log_file:${hydra.runtime.output_dir}/${hydra.job.name}.log}

@@ -18,3 +18,5 @@ num_sanity_val_steps: 1
 enable_progress_bar: true
 enable_model_summary: true
 deterministic: false
+# The datamodule shards the windows over DDP ranks itself (stochmotion.data.datamodule).
+use_distributed_sampler: false

@@ -14,6 +14,13 @@ are never used by this module's training or validation loaders.
 
 Odd-frame augmentation (``odd_frame_augmentation``) adds the odd-frame copy of
 every training sequence (frames 1, 3, 5, ... of the 50 Hz release).
+
+Several ranks (DDP). ``batch_size`` and ``windows_per_epoch`` are global: with N
+ranks, rank r trains on positions r, r + N, r + 2N, ... of the epoch's one
+seeded draw (``batch_size / N`` windows per step, as many steps per epoch as one
+process takes) and validates windows r, r + N, ... of the validation set. The
+module shards itself, so Lightning's sampler replacement stays off
+(``trainer.use_distributed_sampler=false``, conf/trainer/ddp.yaml).
 """
 
 from __future__ import annotations
@@ -90,20 +97,26 @@ class RandomWindowSampler(Sampler[int]):
     """`num_samples` window indices drawn uniformly with replacement, new ones every epoch.
 
     Deterministic given (seed, epoch); Lightning calls `set_epoch` before each epoch.
+    With `num_replicas` ranks, rank `rank` takes positions rank, rank + N, ... of the
+    one draw, num_samples // N of them on every rank (so every rank takes as many steps).
     """
 
-    def __init__(self, n_windows: int, num_samples: int, seed: int):
+    def __init__(self, n_windows: int, num_samples: int, seed: int, rank: int = 0, num_replicas: int = 1):
+        if not 0 <= rank < num_replicas:
+            raise ValueError(f"rank {rank} of {num_replicas}")
         self.n_windows, self.num_samples, self.seed, self.epoch = n_windows, num_samples, seed, 0
+        self.rank, self.num_replicas = rank, num_replicas
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
     def __len__(self) -> int:
-        return self.num_samples
+        return self.num_samples // self.num_replicas
 
     def __iter__(self):
         generator = torch.Generator().manual_seed(self.seed * 100_003 + self.epoch)
-        yield from torch.randint(self.n_windows, (self.num_samples,), generator=generator).tolist()
+        draw = torch.randint(self.n_windows, (self.num_samples,), generator=generator)
+        yield from draw[self.rank : len(self) * self.num_replicas : self.num_replicas].tolist()
 
 
 class MotionDataModule(L.LightningDataModule):
@@ -238,18 +251,36 @@ class MotionDataModule(L.LightningDataModule):
 
     # -------------------------------------------------------------- dataloaders
     def train_dataloader(self) -> DataLoader:
-        sampler = RandomWindowSampler(len(self.train_set), self.windows_per_epoch, self.seed)
+        rank, ranks = self.rank_and_world()
+        sampler = RandomWindowSampler(len(self.train_set), self.windows_per_epoch, self.seed, rank, ranks)
         return self._loader(self.train_set, sampler=sampler, drop_last=True)
+
+    def rank_and_world(self) -> tuple[int, int]:
+        """(global rank, number of ranks) of the trainer this module serves; (0, 1) outside one."""
+        trainer = self.trainer
+        return (trainer.global_rank, trainer.world_size) if trainer is not None else (0, 1)
+
+    def per_rank_batch_size(self) -> int:
+        """`batch_size` is the global batch: each of the trainer's N ranks takes batch_size / N windows."""
+        ranks = self.rank_and_world()[1]
+        if self.batch_size % ranks:
+            raise ValueError(
+                f"data.batch_size={self.batch_size} is the global batch, shared by the {ranks} ranks: "
+                f"choose a multiple of {ranks}"
+            )
+        return self.batch_size // ranks
 
     def val_dataloader(self) -> DataLoader:
         n = min(self.val_windows, len(self.val_set))
         indices = np.unique(np.linspace(0, len(self.val_set) - 1, n).round().astype(np.int64)).tolist()
+        rank, ranks = self.rank_and_world()
+        indices = indices[rank::ranks]
         return self._loader(torch.utils.data.Subset(self.val_set, indices))
 
     def _loader(self, dataset: Dataset, **kwargs) -> DataLoader:
         return DataLoader(
             dataset,
-            batch_size=self.batch_size,
+            batch_size=self.per_rank_batch_size(),
             num_workers=self.num_workers,
             persistent_workers=self.num_workers > 0,
             # Its own generator, so that building the loader's iterator (worker seeds) leaves
