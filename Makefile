@@ -52,14 +52,14 @@ tables: $(STAMP)
 
 # make sweep-table1 SCALE=cpu_small|paper JOBS=n LAUNCHER=local|slurm SEEDS=0,1,2 ARGS="overrides"
 sweep-table1 sweep-table23 sweep-fig56: $(STAMP)
-	$(PY) -m stochmotion.sweeps $(patsubst sweep-%,%,$@) --scale $(SCALE) --jobs $(JOBS) --launcher $(LAUNCHER) \
+	$(PY) -m stochmotion.reports.sweeps $(patsubst sweep-%,%,$@) --scale $(SCALE) --jobs $(JOBS) --launcher $(LAUNCHER) \
 		$(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/sweeps/$(SCALE) --out $(OUT)/sweeps/$(SCALE) -- $(ARGS)
 
 sweep-table2 sweep-table3: sweep-table23
 
 # make reproduce-cpu [DATASET=h36m|cmu]: resumable; finished steps are not redone.
 reproduce-cpu: $(STAMP)
-	$(PY) -m stochmotion.reproduce --scale $(REPRODUCE_SCALE) --dataset $(REPRODUCE_DATASET) \
+	$(PY) -m stochmotion.reports.reproduce --scale $(REPRODUCE_SCALE) --dataset $(REPRODUCE_DATASET) \
 		--runs $(RUNS)/$(REPRODUCE_SCALE) --out $(OUT)/$(REPRODUCE_SCALE) $(ARGS)
 
 # make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
@@ -67,7 +67,7 @@ reproduce-cpu: $(STAMP)
 # reports/cpu_long/<setting>/ (about 100 minutes on 2 cores for Yan and Mix-and-Match).
 LONG_METHODS := yan,mixmatch
 reproduce-cpu-long: $(STAMP)
-	$(PY) -m stochmotion.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
+	$(PY) -m stochmotion.reports.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
 		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) --runs $(RUNS)/cpu_long \
 		$(if $(SETTINGS),--settings $(SETTINGS) --out $(OUT)/cpu_long/$(SETTINGS),--out $(OUT)/cpu_long) $(ARGS)
 

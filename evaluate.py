@@ -1,5 +1,8 @@
 """Evaluate a method and write metrics.json into the Hydra run directory.
 
+A bad input is one `error: ...` line and exit status 1 (`stochmotion.errors`); anything else
+keeps its traceback.
+
     python evaluate.py baseline=zero_velocity data=h36m data.source=../shared/data/h3.6m.zip
 """
 
@@ -8,17 +11,19 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from stochmotion.data.readers import DataFormatError
-from stochmotion.data.sources import DataSourceError
-from stochmotion.evaluation import evaluate
+from stochmotion.errors import user_error
+from stochmotion.evaluation.protocol import evaluate
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> None:
     try:
         evaluate(cfg)
-    except (DataFormatError, DataSourceError, FileExistsError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+    except Exception as error:
+        reported = user_error(error)
+        if reported is None:
+            raise  # a defect (`stochmotion.errors`): its traceback follows
+        print(f"error: {reported}", file=sys.stderr)
         sys.exit(1)
 
 

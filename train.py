@@ -1,9 +1,9 @@
 """Train one model: `python train.py conditioning=mixmatch` (see docs/training.md).
 
-The work is done by `stochmotion.training.train`; this file only composes the
+The work is done by `stochmotion.training.run.train`; this file only composes the
 config (conf/train.yaml) with Hydra and reports failures: a bad input or a
-numerical fault is one `error: ...` line and exit status 1 (the traceback is in
-RUN_DIR/failure.json); in a sweep (`-m`) a failed job is logged and the sweep
+numerical fault (`stochmotion.errors`) is one `error: ...` line and exit status 1 (the
+traceback is in RUN_DIR/failure.json), anything else keeps its traceback; in a sweep (`-m`) a failed job is logged and the sweep
 goes on, and ends with status 1 naming the failed jobs (docs/reliability.md).
 """
 
@@ -13,7 +13,8 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from stochmotion.training import USER_ERRORS, RunExistsError, is_multirun, train
+from stochmotion.errors import user_error
+from stochmotion.training.run import RunExistsError, is_multirun, train
 
 log = logging.getLogger("train")
 
@@ -29,10 +30,11 @@ def main(cfg: DictConfig) -> float | None:
             # Hydra's sweepers stop at a failed job; train() wrote its failure.json, let the others run.
             log.error("%s failed, the sweep goes on: %s: %s", cfg.run_dir, type(error).__name__, error)
             return float("nan")  # no objective value for an optimising sweeper
-        if isinstance(error, USER_ERRORS):
-            print(f"error: {error}", file=sys.stderr)
-            sys.exit(1)
-        raise
+        reported = user_error(error)
+        if reported is None:
+            raise  # a defect: its traceback follows
+        print(f"error: {reported}", file=sys.stderr)
+        sys.exit(1)
     return metrics.get("val/elbo")  # the value a Hydra sweeper minimises
 
 

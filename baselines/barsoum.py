@@ -24,7 +24,7 @@ class AdditiveNoise(Conditioning):
     def posterior(self, h_t: Tensor, h_future: Tensor | None) -> ConditioningOutput:
         return ConditioningOutput(self._perturb(h_t), h_t.new_zeros(h_t.shape[0]))
 
-    def prior(self, h_t: Tensor, k: int) -> Tensor:
+    def prior(self, h_t: Tensor, k: int, share_indices: bool = False, share_noise: bool = False) -> Tensor:
         return self._perturb(h_t.unsqueeze(1).expand(-1, k, -1))  # (B, K, L)
 
     def noise_weight_norms(self) -> dict[str, float]:

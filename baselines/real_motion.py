@@ -20,7 +20,7 @@ from __future__ import annotations
 import torch
 
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.quality_windows import evaluation_sequences
+from stochmotion.evaluators.windows import evaluation_sequences
 
 #: largest sum_j (1 - |q_j . q'_j|) of a frame that counts as the same pose: float32 rounding
 #: gives about 1e-6; one joint 0.5 degrees away gives 1e-5

@@ -23,6 +23,10 @@ class Concatenation(MixAndMatch):
         """I0 every time: nothing is drawn."""
         return self.canonical_indices(n_sets)
 
+    def prior(self, h_t: Tensor, k: int, share_indices: bool = False, share_noise: bool = False) -> Tensor:
+        """K draws of z into the fixed slots; the options of index-set schemes do not apply."""
+        return super().prior(h_t, k)
+
     def set_variation(self, fraction: float) -> None:
         """No curriculum: c stays 0."""
 

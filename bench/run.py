@@ -279,7 +279,7 @@ def lightning_seconds(model, batch: dict, iterations: int, log_dir: Path) -> flo
     """Wall time of `iterations` steps of Trainer.fit (CSV logger, clipping, as in training), warm-up excluded."""
     import lightning as L
 
-    from stochmotion.loggers import ResumableCSVLogger
+    from stochmotion.training.loggers import ResumableCSVLogger
 
     loader = torch.utils.data.DataLoader(_FixedBatches(batch, iterations + 1), batch_size=None)
     timer = {}

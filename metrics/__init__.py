@@ -4,6 +4,9 @@ Every metric keeps sums and counts (float64, `dist_reduce_fx="sum"`), so DDP syn
 `merge_state` give the exact value on all the data. See docs/metrics.md for definitions.
 """
 
+if __name__ != "stochmotion.metrics":  # `import metrics` from the checkout would be a second copy
+    raise ImportError(f"import stochmotion.metrics, not {__name__} (src/stochmotion/metrics is this folder)")
+
 from stochmotion.metrics.cmd import CMD
 from stochmotion.metrics.common import mean_pairwise_distance, position_layout
 from stochmotion.metrics.displacement import (

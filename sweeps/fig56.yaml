@@ -2,7 +2,7 @@
 # Figures 5-6: latent diversity (Fig. 5), diversity and quality (Fig. 6) over training, on
 # Human3.6M. The training_curves callback (conf/callbacks/training_curves.yaml) measures the
 # model at every periodic checkpoint -> RUN_DIR/curves.csv; the driver then adds the Quality of
-# every periodic checkpoint (python -m stochmotion.training_curves RUN_DIR --quality).
+# every periodic checkpoint (python -m stochmotion.evaluation.curves RUN_DIR --quality).
 #
 #   make sweep-fig56 SCALE=cpu_small JOBS=2
 #   python train.py -m 'hydra.searchpath=[file://.]' +sweeps=fig56 experiment=cpu_small seed=0

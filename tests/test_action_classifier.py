@@ -9,9 +9,10 @@ import math
 import pytest
 import torch
 
-from stochmotion import action_classifier as ac
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluator_inputs import evaluator_input
+from stochmotion.evaluators import action as ac
+from stochmotion.evaluators import cli, common, hcn
+from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.skeleton import H36M_SKELETON
 
 # Small widths: the behaviour under test does not depend on them.
@@ -42,7 +43,7 @@ def toy_clips(
 @pytest.mark.parametrize("n_frames, n_joints", [(60, 17), (25, 28), (16, 5)])
 def test_hcn_forward_shapes(n_frames, n_joints):
     config = ac.ActionClassifierConfig(n_frames=n_frames)
-    network = ac.HCN(n_joints, n_frames, 15, config)
+    network = hcn.HCN(n_joints, n_frames, 15, config)
     assert network(torch.randn(3, n_frames, n_joints, 3)).shape == (3, 15)
     with pytest.raises(AssertionError, match="expected"):
         network(torch.randn(3, n_frames + 1, n_joints, 3))
@@ -72,7 +73,7 @@ def test_learns_a_separable_toy_problem_and_seeding():
         train, val, ["still", "swinging"], config, seed=0, progress=False
     )
     assert [row["epoch"] for row in curve] == [1, 2, 3, 4] and set(curve[0]) == set(
-        ac.CURVE_COLUMNS
+        common.CURVE_COLUMNS
     )
     assert curve[-1]["val_accuracy"] > 0.9
     assert classifier.accuracy(*val) == pytest.approx(curve[-1]["val_accuracy"])
@@ -156,7 +157,7 @@ def test_synthetic_modes_are_learned(cached):
 
 def test_cache_folder_and_metadata(cached, synthetic_datamodule):
     cache_dir, classifier = cached
-    key = ac.cache_key(ac.data_identity(synthetic_datamodule), SYNTHETIC_CONFIG, 0, "mode")
+    key = ac.cache_key(common.data_identity(synthetic_datamodule), SYNTHETIC_CONFIG, 0, "mode")
     directory = cache_dir / "evaluators" / f"action-synthetic-{key}"
     assert classifier.metadata["directory"] == str(directory)
     assert sorted(p.name for p in (cache_dir / "evaluators").iterdir()) == [
@@ -177,7 +178,7 @@ def test_cache_folder_and_metadata(cached, synthetic_datamodule):
     assert metadata["joints"] == list(evaluator_input(synthetic_datamodule).joints)
     assert metadata["input"]["constant_joints"] == list(synthetic_datamodule.constants.joints)
     lines = (directory / "curve.csv").read_text().splitlines()
-    assert lines[0] == ",".join(ac.CURVE_COLUMNS) and len(lines) == 1 + SYNTHETIC_CONFIG.epochs
+    assert lines[0] == ",".join(common.CURVE_COLUMNS) and len(lines) == 1 + SYNTHETIC_CONFIG.epochs
 
 
 def test_second_load_uses_the_cache(cached, synthetic_datamodule, monkeypatch):
@@ -205,7 +206,7 @@ def test_second_load_uses_the_cache(cached, synthetic_datamodule, monkeypatch):
 
 
 def test_cache_key_depends_on_seed_config_labels_and_data(synthetic_datamodule):
-    identity = ac.data_identity(synthetic_datamodule)
+    identity = common.data_identity(synthetic_datamodule)
     key = ac.cache_key(identity, SYNTHETIC_CONFIG, 0, "mode")
     assert key == ac.cache_key(dict(identity), SYNTHETIC_CONFIG, 0, "mode")
     assert key != ac.cache_key(identity, SYNTHETIC_CONFIG, 1, "mode")
@@ -216,7 +217,7 @@ def test_cache_key_depends_on_seed_config_labels_and_data(synthetic_datamodule):
 
 def test_cache_key_is_not_that_of_the_first_format(synthetic_datamodule):
     """Format 1 read other joints: its cached classifiers must never be loaded again."""
-    identity = ac.data_identity(synthetic_datamodule)
+    identity = common.data_identity(synthetic_datamodule)
     first = {"version": 1, "data": identity, "config": SYNTHETIC_CONFIG.to_dict(), "seed": 0, "labels": "mode"}
     first_key = hashlib.sha256(json.dumps(first, sort_keys=True).encode()).hexdigest()[:16]
     assert ac.cache_key(identity, SYNTHETIC_CONFIG, 0, "mode") != first_key
@@ -233,21 +234,21 @@ def test_label_source_errors(synthetic_datamodule, tmp_path):
 def test_window_clips_are_the_last_frames(synthetic_datamodule):
     synthetic_datamodule.setup()
     dataset = synthetic_datamodule.val_set
-    clips, labels = ac.window_clips(dataset, torch.tensor([0, 3]), 60)
+    clips, labels = common.window_clips(dataset, torch.tensor([0, 3]), 60)
     assert clips.shape == (2, 60, 32, 4)
     assert torch.equal(clips[1], dataset[3]["future"]) and labels["mode"][1] == dataset[3]["mode"]
     with pytest.raises(ValueError, match="do not fit"):
-        ac.window_clips(dataset, torch.tensor([0]), dataset.length + 1)
+        common.window_clips(dataset, torch.tensor([0]), dataset.length + 1)
 
 
 def test_cli_errors(capsys):
-    assert ac.main(["--dataset", "h36m"]) == 1
+    assert cli.action_main(["--dataset", "h36m"]) == 1
     assert "data.source is not set" in capsys.readouterr().err
     assert (
-        ac.main(["--dataset", "synthetic", "--labels", "action", "--cache-dir", "/nonexistent/x"])
+        cli.action_main(["--dataset", "synthetic", "--labels", "action", "--cache-dir", "/nonexistent/x"])
         == 1
     )
     assert "label_source='mode'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        ac.main(["--dataset", "h36m", "--epochs", "0"])
+        cli.action_main(["--dataset", "h36m", "--epochs", "0"])
     assert "expected a positive integer" in capsys.readouterr().err

@@ -9,11 +9,10 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from stochmotion import quality_classifier
 from stochmotion.baselines.real_motion import RealMotion
 from stochmotion.baselines.zero_velocity import ZeroVelocity
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluation import (
+from stochmotion.evaluation.protocol import (
     BaselineMethod,
     EvaluationOptions,
     build_conditions,
@@ -21,7 +20,8 @@ from stochmotion.evaluation import (
     quality_hook,
     write_outputs,
 )
-from stochmotion.evaluator_inputs import evaluator_input
+from stochmotion.evaluators import quality as quality_classifier
+from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.geometry import quat_normalize
 from stochmotion.skeleton import H36M_POSITION_JOINTS
 
@@ -193,3 +193,26 @@ def test_quality_of_real_motion_is_near_one_half_and_of_zero_velocity_far_lower(
     # Over Quality seeds 0-5 real motion gave 0.46-0.59 here (one split, 40 of 200 sequence pairs
     # held out); holding out single windows of overlapping blocks instead gave 0.05 on Human3.6M.
     assert abs(real - 0.5) < 0.15 and zero < 0.1
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 4096])
+def test_chunked_kinematics_leave_the_position_metrics_unchanged(chunk):
+    """`positions` (stochmotion.skeleton.in_frame_chunks) equals forward kinematics of the whole tensor."""
+    from stochmotion import metrics as M
+    from stochmotion.evaluation.protocol import positions
+    from stochmotion.skeleton import H36M_SKELETON
+
+    generator = torch.Generator().manual_seed(3)
+    quat = quat_normalize(torch.randn(3, 5, 10, 32, 4, generator=generator))  # (B, K, T, J, 4)
+    truth = positions(H36M_SKELETON, quat_normalize(torch.randn(3, 10, 32, 4, generator=generator)))
+    whole = H36M_SKELETON.forward_kinematics(quat.double()).float()  # unchunked
+    chunked = positions(H36M_SKELETON, quat, chunk=chunk)
+    assert torch.equal(chunked, whole)
+    for make, args in ((M.APD, ()), (M.ADE, (truth,)), (lambda: M.CMD(n_frames=10), (truth,))):
+        values = []
+        for pred in (whole, chunked):
+            metric = make()
+            metric.update(pred, *args)
+            value = metric.compute()
+            values.append(torch.cat([v.flatten() for v in value.values()]) if isinstance(value, dict) else value)
+        assert torch.equal(values[0], values[1])

@@ -8,12 +8,13 @@ import pytest
 import torch
 from conftest import real_archive, release_rows
 
-from stochmotion import action_classifier as ac
-from stochmotion import quality_classifier as qc
 from stochmotion.data.constants import constant_columns, constant_rotations
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluation import EvaluationOptions, Method, evaluate_method
-from stochmotion.evaluator_inputs import EvaluatorInput, evaluator_input, informative_joints
+from stochmotion.evaluation.protocol import EvaluationOptions, Method, evaluate_method
+from stochmotion.evaluators import action as ac
+from stochmotion.evaluators import common
+from stochmotion.evaluators import quality as qc
+from stochmotion.evaluators.inputs import EvaluatorInput, evaluator_input, informative_joints
 from stochmotion.geometry import quat_normalize
 from stochmotion.skeleton import CMU_SKELETON, H36M_SKELETON
 
@@ -152,8 +153,8 @@ def assert_same_inputs_on_both_paths(module: MotionDataModule, label_source: str
     classes = ac.class_names(module, label_source)
     config = ac.ActionClassifierConfig(**{**TINY.to_dict(), "n_train_windows": 5})
     trained_on, _ = ac.training_clips(module, config, seed=3, label_source=label_source, classes=classes)
-    indices = ac.random_indices(len(module.train_set), config.n_train_windows, seed=3)
-    clips, _ = ac.window_clips(module.train_set, indices, config.n_frames)  # the same clips, as quaternions
+    indices = common.random_indices(len(module.train_set), config.n_train_windows, seed=3)
+    clips, _ = common.window_clips(module.train_set, indices, config.n_frames)  # the same clips, as quaternions
 
     inputs = evaluator_input(module)
     classifier = ac.ActionClassifier(config, classes, len(inputs.joints), inputs.to_dict())

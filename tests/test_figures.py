@@ -1,5 +1,5 @@
-"""Figures 4-6, the samples GIF and the training curves behind Fig. 5-6 (stochmotion.figures,
-stochmotion.training_curves), on small hand-made inputs and a few-step training run."""
+"""Figures 4-6, the samples GIF and the training curves behind Fig. 5-6 (stochmotion.reports.figures,
+stochmotion.evaluation.curves), on small hand-made inputs and a few-step training run."""
 
 from __future__ import annotations
 
@@ -14,11 +14,11 @@ import torch
 from hydra import compose, initialize_config_dir
 from PIL import Image
 
-from stochmotion import figures as F
-from stochmotion.reports import main as reports_main
+from stochmotion.evaluation.curves import COLUMNS, curves_from_checkpoints, read_curves
+from stochmotion.reports import figures as F
+from stochmotion.reports.tables import main as reports_main
 from stochmotion.skeleton import skeleton_for
-from stochmotion.training import train
-from stochmotion.training_curves import COLUMNS, curves_from_checkpoints, read_curves
+from stochmotion.training.run import train
 
 os.environ["WANDB_MODE"] = "disabled"
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from stochmotion import quality_classifier as qc
+from stochmotion.evaluators import cli
+from stochmotion.evaluators import quality as qc
+from stochmotion.evaluators import splits as qsplits
 
 CONFIG = qc.QualityClassifierConfig(hidden_size=32, epochs=8, batch_size=32)
 
@@ -66,36 +68,36 @@ def test_unbalanced_or_mismatched_inputs_raise():
 
 def test_stratified_split():
     labels = torch.tensor([1] * 50 + [0] * 30)
-    train, held_out = qc.stratified_split(labels, 0.2, seed=0)
+    train, held_out = qsplits.stratified_split(labels, 0.2, seed=0)
     assert (labels[held_out] == 1).sum() == 10 and (labels[held_out] == 0).sum() == 6
     assert sorted(torch.cat((train, held_out)).tolist()) == list(range(80))
-    assert torch.equal(held_out, qc.stratified_split(labels, 0.2, seed=0)[1])
+    assert torch.equal(held_out, qsplits.stratified_split(labels, 0.2, seed=0)[1])
 
 
 def test_grouped_split_holds_out_whole_groups():
     labels = torch.tensor([1] * 40 + [0] * 40)
     groups = torch.arange(80) // 4 % 10  # ten groups, each with real and generated motions
-    train, held_out = qc.grouped_split(labels, groups, 0.2, seed=0)
+    train, held_out = qsplits.grouped_split(labels, groups, 0.2, seed=0)
     assert sorted(torch.cat((train, held_out)).tolist()) == list(range(80))
     assert not set(groups[train].tolist()) & set(groups[held_out].tolist())
     assert len(held_out) == 16 and set(labels[held_out].tolist()) == {0, 1}
-    assert not torch.equal(held_out, qc.grouped_split(labels, groups, 0.2, seed=1)[1])
+    assert not torch.equal(held_out, qsplits.grouped_split(labels, groups, 0.2, seed=1)[1])
     with pytest.raises(ValueError, match="one side of the split"):
-        qc.grouped_split(labels, torch.arange(80) // 40, 0.2, seed=0)  # a group per class
+        qsplits.grouped_split(labels, torch.arange(80) // 40, 0.2, seed=0)  # a group per class
     with pytest.raises(ValueError, match="one per motion"):
-        qc.grouped_split(labels, groups[:10], 0.2, seed=0)
+        qsplits.grouped_split(labels, groups[:10], 0.2, seed=0)
 
 
 def test_folds_hold_out_every_motion_once_and_no_group_on_both_sides():
     labels = torch.tensor([1] * 60 + [0] * 60)
     groups = torch.arange(120) // 3 % 20  # twenty groups of both classes
-    splits = qc.fold_splits(labels, groups, 4, seed=0)
+    splits = qsplits.fold_splits(labels, groups, 4, seed=0)
     held = torch.cat([h for _, h in splits])
     assert sorted(held.tolist()) == list(range(120))
     for train, held_out in splits:
         assert not set(groups[train].tolist()) & set(groups[held_out].tolist())
     with pytest.raises(ValueError, match="cannot fill"):
-        qc.fold_splits(labels, groups, 21, seed=0)
+        qsplits.fold_splits(labels, groups, 21, seed=0)
 
     real, generated = motions(90, seed=1), motions(90, seed=2, offset=3.0)
     _, metadata = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, folds=3,
@@ -107,7 +109,7 @@ def test_folds_hold_out_every_motion_once_and_no_group_on_both_sides():
 
 def test_quaternions_are_read_through_the_evaluator_input():
     from stochmotion.data.datamodule import MotionDataModule
-    from stochmotion.evaluator_inputs import evaluator_input
+    from stochmotion.evaluators.inputs import evaluator_input
 
     inputs = evaluator_input(MotionDataModule(dataset="synthetic", synthetic={"n_train": 20, "n_val": 5, "n_test": 5}))
     quat = torch.nn.functional.normalize(torch.randn(6, 10, 32, 4), dim=-1)
@@ -156,17 +158,17 @@ def test_cli(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["--real", str(tmp_path / "real.pt"), "--generated", str(tmp_path / "step1.npy"),
             str(tmp_path / "step2.pt"), "--out", str(out), "--epochs", "2"]  # fmt: skip
-    assert qc.main(argv) == 0
+    assert cli.quality_main(argv) == 0
     printed = capsys.readouterr().out
     assert "held-out accuracy" in printed and str(out / "metadata.json") in printed
     counts = json.loads((out / "metadata.json").read_text())["generated_per_checkpoint"]
     assert [(c["name"], c["count"]) for c in counts] == [("step1", 20), ("step2", 20)]
-    assert qc.main(argv) == 1 and "already exists" in capsys.readouterr().err
-    assert qc.main(["--real", str(tmp_path / "missing.pt"), "--generated", str(tmp_path / "step1.npy"),
+    assert cli.quality_main(argv) == 1 and "already exists" in capsys.readouterr().err
+    assert cli.quality_main(["--real", str(tmp_path / "missing.pt"), "--generated", str(tmp_path / "step1.npy"),
                     "--out", str(tmp_path / "o2")]) == 1  # fmt: skip
     assert "no such file" in capsys.readouterr().err
     np.save(tmp_path / "quat.npy", torch.nn.functional.normalize(torch.randn(4, 6, 32, 4), dim=-1).numpy())
-    assert qc.main(["--real", str(tmp_path / "quat.npy"), "--generated", str(tmp_path / "quat.npy"),
+    assert cli.quality_main(["--real", str(tmp_path / "quat.npy"), "--generated", str(tmp_path / "quat.npy"),
                     "--out", str(tmp_path / "o3")]) == 1  # fmt: skip
     assert "need inputs=EvaluatorInput" in capsys.readouterr().err
 

@@ -6,7 +6,7 @@ from collections import Counter
 
 import pytest
 
-from stochmotion.quality_windows import quality_split
+from stochmotion.evaluators.windows import quality_split
 
 LENGTHS = {"a/1": 1000, "b/1": 400, "c/1": 160, "d/1": 90, "e/1": 80, "f/1": 50}
 T_OBS, T_FUT = 16, 60

@@ -15,14 +15,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from stochmotion.reports import (
-    DATASET_LABELS,
-    DEFAULT_LITERATURE,
-    HORIZONS_MS,
-    collect,
-    main,
-    table1_spec,
-)
+from stochmotion.project import default_literature
+from stochmotion.reports.discovery import collect
+from stochmotion.reports.tables import DATASET_LABELS, HORIZONS_MS, main, table1_spec
 
 EULER = {"80": 0.394, "160": 0.678, "320": 0.986, "400": 1.152, "560": 1.351, "1000": 1.3155}
 ROOT = Path(__file__).resolve().parents[1]
@@ -237,7 +232,7 @@ def zero_velocity_of_the_spec() -> dict[tuple[str, str], str]:
 
 
 def test_every_number_of_the_literature_file_is_shown_beside_the_computed_rows(runs, tmp_path):
-    entries = read_entries(DEFAULT_LITERATURE)
+    entries = read_entries(default_literature())
     assert {e["table"] for e in entries} == {"table1", "table2", "table3"}
     table1_columns = {c.key: c.label for c in table1_spec().groups[0].columns}
     assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
@@ -261,7 +256,7 @@ def test_every_number_of_the_literature_file_is_shown_beside_the_computed_rows(r
 def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_zero_velocity_reprint():
     if not PAPER_TABLES.is_file():
         pytest.skip(f"{PAPER_TABLES} is absent: the paper's tables as read from it are not in this checkout")
-    ours = {(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e for e in read_entries(DEFAULT_LITERATURE)}
+    ours = {(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e for e in read_entries(default_literature())}
     paper = read_entries(PAPER_TABLES)
     assert len(paper) > 300 and len(ours) == len(paper)  # nothing else: the original row replaces the reprint
     for e in paper:
@@ -270,7 +265,7 @@ def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_ze
         mine = ours[(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"])]
         assert float(mine["value"]) == float(e["value"]) and mine["source_table"] == e["source_table"], e
     reprint = {(e["action"], e["metric"]): e for e in paper if e["method"] == "Zero Velocity"}
-    original = {(e["action"], e["metric"]): e for e in read_entries(DEFAULT_LITERATURE) if e["method"] == "Zero-velocity"}
+    original = {(e["action"], e["metric"]): e for e in read_entries(default_literature()) if e["method"] == "Zero-velocity"}
     assert set(original) == set(reprint)
     differ = {k for k in reprint if float(reprint[k]["value"]) != float(original[k]["value"])}
     assert differ == {("walking", "160")} and "typo" in reprint[("walking", "160")]["note"]
@@ -280,7 +275,7 @@ def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_ze
 def test_one_zero_velocity_row_is_reported_martinez_s_with_its_walking_160_ms(runs, tmp_path):
     spec = zero_velocity_of_the_spec()
     assert {a for a, _ in spec} == {"walking", "eating", "smoking"} and len(spec) == 18
-    entries = [e for e in read_entries(DEFAULT_LITERATURE) if re.sub("[^a-z]", "", e["method"].lower()) == "zerovelocity"]
+    entries = [e for e in read_entries(default_literature()) if re.sub("[^a-z]", "", e["method"].lower()) == "zerovelocity"]
     assert {(e["method"], e["citation"]) for e in entries} == {("Zero-velocity", entries[0]["citation"])}
     assert "Martinez" in entries[0]["citation"]
     by_cell = {(e["action"], e["metric"]): e for e in entries}
@@ -307,7 +302,7 @@ def test_tables_2_and_3_show_every_published_horizon_even_where_a_computed_row_l
     runs = tmp_path / "runs"
     short = {"walking": {ms: EULER[ms] for ms in HORIZONS_MS[:4]}}  # up to 400 ms
     fake_run(runs, "h36m_mixmatch", "mixmatch", "h36m", 0, euler_error=short)
-    published = {e["metric"] for e in read_entries(DEFAULT_LITERATURE) if e["table"] in ("table2", "table3")}
+    published = {e["metric"] for e in read_entries(default_literature()) if e["table"] in ("table2", "table3")}
     assert published == set(HORIZONS_MS)
     assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
     for name in ("table2", "table3"):

@@ -1,5 +1,5 @@
 """The sweeps of sweeps/ (Hydra multirun definitions), their Makefile targets, and the resumable
-CPU-scale reproduction (stochmotion.sweeps, stochmotion.reproduce).
+CPU-scale reproduction (stochmotion.reports.sweeps, stochmotion.reports.reproduce).
 
 Configs are composed with Hydra's compose API; one real multirun and one real reproduction run
 at the `smoke` scale on a small Human3.6M-format release built on the fly.
@@ -21,8 +21,8 @@ from hydra import compose, initialize_config_dir
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
-from stochmotion import reproduce
-from stochmotion.sweeps import (
+from stochmotion.reports import reproduce
+from stochmotion.reports.sweeps import (
     SCALES,
     available_sweeps,
     load_sweep,
@@ -89,8 +89,8 @@ def test_makefile_targets_call_the_drivers():
         return done.stdout.replace("\\\n", " ")
 
     out = dry("sweep-table1", "SCALE=paper", "JOBS=4", "LAUNCHER=slurm", "SEEDS=0,1,2")
-    assert "-m stochmotion.sweeps table1 --scale paper --jobs 4 --launcher slurm" in out and "--seeds 0,1,2" in out
-    assert "-m stochmotion.sweeps table23 " in dry("sweep-table2") and "-m stochmotion.sweeps fig56 " in dry("sweep-fig56")
+    assert "-m stochmotion.reports.sweeps table1 --scale paper --jobs 4 --launcher slurm" in out and "--seeds 0,1,2" in out
+    assert "-m stochmotion.reports.sweeps table23 " in dry("sweep-table2") and "-m stochmotion.reports.sweeps fig56 " in dry("sweep-fig56")
     assert "--dataset all" in dry("reproduce-cpu") and "--dataset cmu" in dry("reproduce-cpu", "DATASET=cmu")
     assert "-m stochmotion.reports --runs r --out o" in dry("tables", "RUNS=r", "OUT=o")
 
@@ -127,7 +127,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     args = ["--scale", "smoke", "--dataset", "h36m", "--methods", "none", "--source", f"h36m={release}",
             "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out"),
             "--train-arg", f"data.cache_dir={tmp_path / 'cache'}", "--train-arg=data.val_subjects=[11]", "--eval-arg", f"data.cache_dir={tmp_path / 'cache'}"]  # fmt: skip
-    done = subprocess.run([sys.executable, "-m", "stochmotion.reproduce", *args], cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "stochmotion.reports.reproduce", *args], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
     run = reproduce.run_dir(tmp_path / "runs", "h36m", "none", 0)
     assert (run / "eval" / "metrics.json").is_file()
@@ -141,7 +141,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert len(record["invocations"]) == 2 and record["invocations"][0]["git"]["commit"]
     assert set(record["wall_s"]["per_method"]["h36m/none"]) == {"train", "evaluate"}
     text = (tmp_path / "out" / "REPRODUCTION.md").read_text()
-    assert "stochmotion.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
+    assert "stochmotion.reports.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
     assert f"{ROOT}/" not in text and f"`{tmp_path / 'runs'}`" in text  # paths below the repository shown relative
     table = (tmp_path / "out" / "table3.md").read_text()
     assert "| Zero-velocity |" in table and "| Deterministic GRU |" in table
@@ -179,7 +179,7 @@ def test_one_setting_of_a_scale_trains_and_reports_alone_into_its_own_folder(tmp
     printed = capsys.readouterr().out.splitlines()
     trained = [line for line in printed if " train.py " in line]
     assert len(trained) == 2 and all("experiment=cpu_long_short_tf " in line for line in trained)
-    report = next(line for line in printed if "stochmotion.reports" in line)
+    report = next(line for line in printed if "stochmotion.reports " in line)
     assert "--setting cpu_long_short_tf" in report
     assert reproduce.main([*args, "--settings", "cpu_small"]) == 2  # not a setting of cpu_long
     assert "has cpu_long, cpu_long_short_tf" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""The training CLI (conf/train.yaml, train.py, stochmotion.training): tiny runs on CPU.
+"""The training CLI (conf/train.yaml, train.py, stochmotion.training.run): tiny runs on CPU.
 
 Configs are composed with Hydra's compose API and trained for a few batches
 on a small synthetic set; one test runs `python train.py` itself. Loggers never
@@ -18,7 +18,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from stochmotion.model import Backbone
-from stochmotion.training import load_run_config, train
+from stochmotion.training.run import load_run_config, train
 
 os.environ["WANDB_MODE"] = "disabled"
 

@@ -1,6 +1,6 @@
 # RUN_DIR/checkpoints/best.ckpt (lowest val/elbo) and last.ckpt (the latest validation, for resume=).
 model_checkpoint:
-  _target_: stochmotion.callbacks.BestAndLastCheckpoint
+  _target_: stochmotion.training.callbacks.BestAndLastCheckpoint
   dirpath: ${run_dir}/checkpoints
   filename: best
   monitor: val/elbo

@@ -1,6 +1,6 @@
 # Always on: RUN_DIR/csv/metrics.csv.
 csv:
-  _target_: stochmotion.loggers.ResumableCSVLogger  # appends when a run is resumed
+  _target_: stochmotion.training.loggers.ResumableCSVLogger  # appends when a run is resumed
   save_dir: ${run_dir}
   name: csv
   version: ""

@@ -23,7 +23,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from stochmotion.data.datamodule import RandomWindowSampler
-from stochmotion.training import train
+from stochmotion.training.run import train
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -281,7 +281,7 @@ def test_a_task_whose_peer_never_starts_fails_after_the_start_up_timeout(tmp_pat
 
 @pytest.mark.parametrize("launcher", ["basic", "slurm"])
 def test_a_ddp_sweep_is_refused_unless_slurm_starts_its_ranks(tmp_path, launcher):
-    from stochmotion.training import RunGuard
+    from stochmotion.training.run import RunGuard
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         config = compose("train", overrides=[*TINY, *DDP, f"hydra/launcher={launcher}", f"hydra.sweep.dir={tmp_path}"],

@@ -142,3 +142,18 @@ def test_walker_per_step_posterior_and_prior():
     assert torch.equal(kl1, torch.zeros(B)) and not torch.allclose(z1, z2)
     h_t = torch.randn(B, L)
     assert torch.equal(scheme.posterior(h_t, torch.randn(B, L)).h_z, h_t)
+
+
+@pytest.mark.parametrize("make", [MixAndMatch, Concatenation, AdditiveNoise, PoseConditionedNoise, Deterministic])
+def test_every_scheme_takes_the_prior_options_of_the_interface(make):
+    """share_indices / share_noise are part of `Conditioning.prior`; schemes without index sets ignore them."""
+    scheme = make(L, P)
+    scheme.set_variation(1.0)
+    h_t = torch.randn(B, L)
+    for options in ({}, {"share_indices": True}, {"share_noise": True}):
+        assert scheme.prior(h_t, 3, **options).shape == (B, 3, L)
+    if not scheme.samples_index_sets:
+        torch.manual_seed(0)
+        plain = scheme.prior(h_t, 3)
+        torch.manual_seed(0)
+        assert torch.equal(plain, scheme.prior(h_t, 3, share_indices=True, share_noise=True))

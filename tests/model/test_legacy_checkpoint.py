@@ -1,6 +1,5 @@
 """A Mix-and-Match checkpoint from before `conditioning.placement` (tests/fixtures/README.md)."""
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -11,8 +10,9 @@ from stochmotion.model import Backbone
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 CHECKPOINT = FIXTURES / "mixmatch_rank_placement.ckpt"
-# sha256 of the float32 samples the code that wrote the checkpoint drew from it (tests/fixtures/README.md)
-SAMPLES_SHA256 = "46e60ce23615f626d921dcdd876568f0e86120fb9ab691af61c7bd14950bbc92"
+# What the code that wrote the checkpoint sampled from it (tests/fixtures/README.md). Compared up to
+# float32 rounding: the kernels of another CPU give other last bits, for that code and for today's.
+SAMPLES = FIXTURES / "mixmatch_rank_placement_samples.npy"
 
 
 def test_an_old_checkpoint_loads_with_rank_placement_and_samples_as_before():
@@ -23,7 +23,7 @@ def test_an_old_checkpoint_loads_with_rank_placement_and_samples_as_before():
     torch.manual_seed(1)
     samples = model.sample(observed, 4, steps=5).quaternions
     assert samples.shape == (3, 4, 5, 32, 4) and samples.dtype == torch.float32
-    assert hashlib.sha256(np.ascontiguousarray(samples.numpy()).tobytes()).hexdigest() == SAMPLES_SHA256
+    assert np.allclose(samples.numpy(), np.load(SAMPLES), rtol=0, atol=1e-5)
 
 
 def test_continuing_an_old_checkpoint_under_todays_defaults_is_refused_naming_the_option():

@@ -77,7 +77,7 @@ def train_args(run_dir: Path, *overrides: str) -> list[str]:
 
 
 def compose_train(run_dir: Path, *overrides: str):
-    """The composed config of a tiny run, for `stochmotion.training.train` in this process."""
+    """The composed config of a tiny run, for `stochmotion.training.run.train` in this process."""
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         return compose("train", overrides=[*TINY, f"run_dir={run_dir}", f"paths.cache_dir={run_dir.parent / 'cache'}", *overrides])
 
@@ -97,7 +97,7 @@ def in_process():
 
 def tiny_run(run_dir: Path, *overrides: str) -> Path:
     """A finished one-epoch run in `run_dir`, trained in this process (under a second)."""
-    from stochmotion.training import train
+    from stochmotion.training.run import train
 
     with in_process():
         train(compose_train(run_dir, "trainer.max_epochs=1", *overrides))

@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 
 from stochmotion.data.readers import DataFormatError
 from stochmotion.data.sources import DataSourceError
-from stochmotion.training import run_status, train
+from stochmotion.training.run import run_status, train
 
 SCHEMES = ("barsoum", "mixmatch", "none", "walker", "yan")
 BAD_FILE = "S6/eating_2.txt"

@@ -28,8 +28,8 @@ from harness import (
 )
 from omegaconf import OmegaConf
 
-from stochmotion.callbacks import AtomicCheckpointIO
-from stochmotion.training import run_status, train
+from stochmotion.training.callbacks import AtomicCheckpointIO
+from stochmotion.training.run import run_status, train
 
 # Sleeps 50 ms before each batch so that the kills land mid-epoch; it changes no number,
 # and every run carries it so that all the configs are the same.

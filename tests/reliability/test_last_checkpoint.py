@@ -4,7 +4,7 @@ state of the model's scheme in its final form."""
 import lightning as L
 import torch
 
-from stochmotion.callbacks import BestAndLastCheckpoint
+from stochmotion.training.callbacks import BestAndLastCheckpoint
 
 STEPS, EPOCHS = 2, 4
 
@@ -70,3 +70,22 @@ def test_best_checkpoint_is_chosen_once_the_curriculum_is_over(tmp_path):
     assert saved_step(tmp_path / "best.ckpt") == 3 * STEPS  # the first epoch in final form
     assert saved_step(tmp_path / "last.ckpt") == EPOCHS * STEPS
     assert callback.best_model_score == 2.0
+
+
+def test_the_private_lightning_methods_it_relies_on_keep_their_signatures():
+    """BestAndLastCheckpoint overrides one private ModelCheckpoint method and calls four: a Lightning
+    release that renames or changes them fails here by name, besides the behaviour tests above."""
+    import inspect
+
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    relied_on = {
+        "_save_topk_checkpoint": ["self", "trainer", "monitor_candidates"],
+        "_save_last_checkpoint": ["self", "trainer", "monitor_candidates"],
+        "_monitor_candidates": ["self", "trainer"],
+        "_should_skip_saving_checkpoint": ["self", "trainer"],
+        "_should_save_on_train_epoch_end": ["self", "trainer"],
+    }
+    for name, parameters in relied_on.items():
+        assert hasattr(ModelCheckpoint, name), f"ModelCheckpoint.{name} is gone"
+        assert list(inspect.signature(getattr(ModelCheckpoint, name)).parameters) == parameters, name

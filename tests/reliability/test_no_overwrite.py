@@ -21,7 +21,7 @@ from harness import (
     tree,
 )
 
-from stochmotion.training import RunExistsError, train
+from stochmotion.training.run import RunExistsError, train
 
 REPORT = "euler_error.md"
 EDITED = "# edited by hand, must survive\n"

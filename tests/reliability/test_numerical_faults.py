@@ -13,8 +13,8 @@ import torch
 from harness import STEPS_PER_EPOCH, compose_train, in_process, read_json
 from omegaconf import OmegaConf
 
-from stochmotion.callbacks import NonFiniteError
-from stochmotion.training import run_status, train
+from stochmotion.training.callbacks import NonFiniteError
+from stochmotion.training.run import run_status, train
 
 # Each fault, the step it strikes at (epoch 1, after last.ckpt of epoch 0 exists) and the
 # start of the error it must cause.

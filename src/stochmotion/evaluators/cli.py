@@ -1,0 +1,273 @@
+"""The learned evaluators' command line: `python -m stochmotion.evaluators {action,quality} ...`.
+
+    python -m stochmotion.evaluators action --dataset h36m --source ../shared/data/h3.6m.zip
+    python -m stochmotion.evaluators quality --generated ckpt1.pt ckpt2.pt --dataset h36m --out OUT
+
+`action` trains (or loads from the cache) a dataset's action classifier, for the Inception
+Score; `quality` trains the real-vs-generated classifier of one method (Quality = 1 - its
+held-out accuracy). Both print one `error:` line and exit 1 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from stochmotion.data.datamodule import MotionDataModule
+from stochmotion.evaluators.action import LABEL_SOURCES, SCALES, load_or_train
+from stochmotion.evaluators.common import METADATA_FILE, random_indices
+from stochmotion.evaluators.inputs import evaluator_input
+from stochmotion.evaluators.quality import (
+    QUALITY_SCALES,
+    concatenate_generated,
+    real_motions,
+    train_quality_classifier,
+)
+from stochmotion.project import default_cache_dir
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
+    return value
+
+
+def action_main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m stochmotion.evaluators action",
+        description="Train (or load from the cache) the action classifier of a dataset, for the Inception Score.",
+    )
+    parser.add_argument("--dataset", required=True, choices=("h36m", "cmu", "synthetic"))
+    parser.add_argument(
+        "--source", default=None, help="zip archive, unpacked folder or URL of the release"
+    )
+    parser.add_argument(
+        "--cache-dir",
+        default=default_cache_dir(),
+        help="default: $STOCHMOTION_CACHE or .cache/stochmotion",
+    )
+    parser.add_argument(
+        "--scale", default="cpu", choices=sorted(SCALES), help="sizes and widths (default cpu)"
+    )
+    parser.add_argument("--epochs", type=_positive, default=None)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--train-windows",
+        type=_positive,
+        default=None,
+        help="training clips (default: the scale's)",
+    )
+    parser.add_argument(
+        "--val-windows", type=_positive, default=None, help="held-out clips (default: the scale's)"
+    )
+    parser.add_argument(
+        "--frames",
+        type=_positive,
+        default=None,
+        help="clip length (default 60, the predicted horizon)",
+    )
+    parser.add_argument(
+        "--labels",
+        default=None,
+        choices=LABEL_SOURCES,
+        help="default: mode on synthetic, else action",
+    )
+    parser.add_argument(
+        "--val-fraction",
+        type=float,
+        default=0.1,
+        help="held-out tail of every training sequence (default 0.1)",
+    )
+    parser.add_argument(
+        "--val-subjects",
+        type=int,
+        nargs="*",
+        default=None,
+        help="Human3.6M: held-out subjects, e.g. 11",
+    )
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument(
+        "--threads",
+        type=_positive,
+        default=None,
+        help="torch CPU threads (1 is fastest on a busy machine)",
+    )
+    parser.add_argument(
+        "--retrain", action="store_true", help="train again and replace the cached classifier"
+    )
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+
+    from stochmotion.data.readers import DataFormatError
+    from stochmotion.data.sources import DataSourceError
+
+    overrides = {
+        name: value
+        for name, value in (("epochs", args.epochs), ("n_train_windows", args.train_windows),
+                            ("n_val_windows", args.val_windows), ("n_frames", args.frames))
+        if value is not None
+    }  # fmt: skip
+    try:
+        config = dataclasses.replace(SCALES[args.scale], **overrides)
+        # Real clips need no observed part before them (more windows); the synthetic
+        # sequences are generated with the data module's observed part, then a mode.
+        observed = {} if args.dataset == "synthetic" else {"n_observed": 0}
+        datamodule = MotionDataModule(
+            dataset=args.dataset, source=args.source, cache_dir=args.cache_dir,
+            n_predicted=config.n_frames, val_fraction=args.val_fraction,
+            val_subjects=args.val_subjects or None, **observed,
+        )  # fmt: skip
+        labels = args.labels or ("mode" if args.dataset == "synthetic" else "action")
+        classifier = load_or_train(
+            datamodule, args.cache_dir, config, args.seed, labels, args.retrain, args.device
+        )
+    except (ValueError, FileNotFoundError, DataFormatError, DataSourceError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    metadata = classifier.metadata
+    print(f"held-out accuracy: {metadata['held_out_accuracy']:.4f} "
+          f"({metadata['windows']['val']['windows']} clips, {len(metadata['classes'])} classes, seed {metadata['seed']})")  # fmt: skip
+    print(f"classifier: {metadata['directory']}")
+    print(f"metadata: {Path(metadata['directory']) / METADATA_FILE}")
+    return 0
+
+
+def load_motions(path: str, key: str | None = None) -> torch.Tensor:
+    """A motion tensor from a .pt (a tensor or a dict of them), .npy or .npz file."""
+    file = Path(path)
+    if not file.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    if file.suffix == ".pt":
+        content = torch.load(file, map_location="cpu", weights_only=True)
+    elif file.suffix == ".npy":
+        content = np.load(file)
+    elif file.suffix == ".npz":
+        with np.load(file) as archive:
+            content = {name: archive[name] for name in archive.files}
+    else:
+        raise ValueError(f"{path}: expected a .pt, .npy or .npz file")
+    if isinstance(content, dict):
+        if key is None and len(content) == 1:
+            key = next(iter(content))
+        if key not in content:
+            raise ValueError(f"{path}: choose the array with --key; it holds {sorted(content)}")
+        content = content[key]
+    tensor = torch.as_tensor(content).float()
+    if tensor.ndim < 3:
+        raise ValueError(f"{path}: expected motions (N, T, ...), found shape {tuple(tensor.shape)}")
+    return tensor
+
+
+def quality_main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m stochmotion.evaluators quality",
+        description="Train the real-vs-generated classifier of one method and print its held-out accuracy "
+        "(Quality = 1 - accuracy).",
+    )
+    parser.add_argument("--generated", nargs="+", required=True,
+                        help="one file per training checkpoint, each with generated motions (N_k, T, J, 4)")  # fmt: skip
+    parser.add_argument("--real", help="a file of real motions (N, T, ...); default: drawn from --dataset")
+    parser.add_argument(
+        "--dataset",
+        choices=("h36m", "cmu", "synthetic"),
+        help="the motions' dataset: its skeleton and constant rotations convert quaternions (needed for them), "
+        "and without --real the real motions are drawn from it",
+    )
+    parser.add_argument(
+        "--source", default=None, help="with --dataset: the release's zip, folder or URL"
+    )
+    parser.add_argument("--cache-dir", default=default_cache_dir())
+    parser.add_argument(
+        "--split", default="train", choices=("train", "val"), help="with --dataset: which split"
+    )
+    parser.add_argument("--key", default=None, help="array name inside .pt dicts / .npz files")
+    parser.add_argument(
+        "--out", required=True, help="output folder for model.pt, metadata.json, curve.csv"
+    )
+    parser.add_argument("--scale", default="cpu", choices=sorted(QUALITY_SCALES))
+    parser.add_argument(
+        "--n-per-class", type=int, default=None, help="default: the scale's (2000 cpu, 25000 paper)"
+    )
+    parser.add_argument("--epochs", type=int, default=None)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--held-out-fraction", type=float, default=0.2)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    parser.add_argument("--overwrite", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+
+    from stochmotion.data.readers import DataFormatError
+    from stochmotion.data.sources import DataSourceError
+
+    if args.real is None and args.dataset is None:
+        parser.error("give --real (a file of real motions) or --dataset (draw them from a dataset), or both")
+    try:
+        config = QUALITY_SCALES[args.scale]
+        if args.n_per_class is not None:
+            config = dataclasses.replace(config, n_per_class=args.n_per_class)
+        parts = [load_motions(path, args.key) for path in args.generated]
+        generated, origin, names = concatenate_generated(
+            parts, [Path(p).stem for p in args.generated]
+        )
+        real = load_motions(args.real, args.key) if args.real else None
+        n = min(
+            config.n_per_class, len(generated), len(real) if real is not None else len(generated)
+        )
+        if n < len(generated):
+            keep = random_indices(len(generated), n, args.seed)
+            generated, origin = generated[keep], origin[keep]
+        inputs = None
+        if args.dataset is not None:
+            datamodule = MotionDataModule(
+                dataset=args.dataset,
+                source=args.source,
+                cache_dir=args.cache_dir,
+                n_predicted=generated.shape[1],
+            )
+            inputs = evaluator_input(datamodule)
+        if real is None:
+            real = real_motions(datamodule, n, generated.shape[1], args.seed + 1, args.split)
+        elif n < len(real):
+            real = real[random_indices(len(real), n, args.seed + 1)]
+        per_checkpoint = [generated[origin == k] for k in range(len(names))]
+        _, metadata = train_quality_classifier(
+            real, per_checkpoint, args.seed, args.epochs, args.held_out_fraction, config, names,
+            args.out, args.overwrite, args.device, inputs=inputs,
+        )  # fmt: skip
+    except (
+        ValueError,
+        FileNotFoundError,
+        FileExistsError,
+        DataFormatError,
+        DataSourceError,
+    ) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    print(f"held-out accuracy: {metadata['held_out_accuracy']:.4f} (Quality {metadata['quality']:.4f}; "
+          f"{metadata['n_real']} real + {metadata['n_generated']} generated, {metadata['n_held_out']} held out)")  # fmt: skip
+    print(f"metadata: {Path(args.out) / METADATA_FILE}")
+    return 0
+
+
+COMMANDS = {"action": action_main, "quality": quality_main}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] not in COMMANDS:
+        print(f"usage: python -m stochmotion.evaluators {{{','.join(COMMANDS)}}} ... (--help after one for its options)",
+              file=sys.stderr)
+        return 2
+    return COMMANDS[argv[0]](argv[1:])

@@ -1,0 +1,48 @@
+"""The checkout that commands run in (conf/, sweeps/, train.py, evaluate.py, reports/), and the cache.
+
+The package may be installed anywhere (editable or not), so nothing is found beside it.
+Commands that need the checkout (the sweeps, the reproduction, the quality sanity rows, the
+published rows of the tables) take it from `$STOCHMOTION_ROOT` or, by default, the working
+directory: run them from the repository root.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+ROOT_VARIABLE = "STOCHMOTION_ROOT"
+LITERATURE = Path("reports") / "literature.csv"
+CACHE_VARIABLE = "STOCHMOTION_CACHE"
+DEFAULT_CACHE = ".cache/stochmotion"  # below the working directory
+
+
+def default_cache_dir() -> str:
+    """Where prepared releases and trained evaluators are cached: $STOCHMOTION_CACHE or .cache/stochmotion.
+
+    The one default of `data.cache_dir` / `paths.cache_dir` (conf/paths/default.yaml reads it
+    through the `stochmotion_cache_dir` resolver) and of every command's --cache-dir.
+    """
+    return os.environ.get(CACHE_VARIABLE) or DEFAULT_CACHE
+
+
+class ProjectRootError(RuntimeError):
+    """The working directory (or $STOCHMOTION_ROOT) is not a checkout of the project."""
+
+
+def project_root(needs: tuple[str, ...] = ("conf/train.yaml", "train.py")) -> Path:
+    """The checkout's root, checked to hold `needs` (paths relative to it)."""
+    root = Path(os.environ.get(ROOT_VARIABLE) or Path.cwd()).absolute()
+    missing = [need for need in needs if not (root / need).exists()]
+    if missing:
+        where = f"${ROOT_VARIABLE}" if os.environ.get(ROOT_VARIABLE) else "the working directory"
+        raise ProjectRootError(
+            f"{root} ({where}) is not a stochmotion checkout: no {', '.join(missing)}; "
+            f"run from the repository root or set {ROOT_VARIABLE}"
+        )
+    return root
+
+
+def default_literature() -> Path:
+    """reports/literature.csv of the checkout (the working directory or $STOCHMOTION_ROOT)."""
+    return Path(os.environ.get(ROOT_VARIABLE) or Path.cwd()).absolute() / LITERATURE

@@ -1,0 +1,399 @@
+"""The CPU-scale reproduction: train, evaluate and report every method on Human3.6M and CMU.
+
+    make reproduce-cpu                      # both datasets, about 70 minutes on 2 cores
+    make reproduce-cpu DATASET=h36m         # one part; run DATASET=cmu later
+    python -m stochmotion.reports.reproduce --dataset h36m --methods mixmatch,none
+    python -m stochmotion.reports.reproduce --scale cpu_long --dataset h36m --methods yan,mixmatch --jobs 2
+
+For each dataset the reproduction evaluates the baselines (zero velocity, and real motion as the
+Quality metric's reference row) and, for each method
+(the four stochastic schemes and the deterministic GRU), trains one run, evaluates it and, for
+the stochastic schemes on Human3.6M (`--curves-on`), records the Fig. 5-6 curves: the
+training_curves callback during training, then the Quality of every periodic checkpoint. Every step is a plain `train.py` / `evaluate.py` /
+`python -m stochmotion.evaluation.curves` command, printed before it runs. Then it writes the
+tables and figures (`python -m stochmotion.reports`) and a record of the reproduction.
+
+A scale with several settings (`Scale.settings`, e.g. cpu_long: two teacher-forcing lengths)
+trains every method under each of them, in `RUNS/<dataset>/<experiment>/<method>-seed<seed>/`;
+the report gives one table per setting. `--settings A` trains and reports setting A alone, into
+`OUT/A/` by default (`reports/cpu_long/cpu_long/`), so that the settings of a scale too long for
+one sitting can be run one at a time and each report stands on its own. `--jobs N` trains N runs at a time, each with its share
+of the cores (`OMP_NUM_THREADS`); evaluations run one at a time.
+
+Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` and
+`RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. An
+interrupted training run continues from its last.ckpt (`train.py resume=`); one that left no
+checkpoint is moved aside (`<dir>.attempt-<time>`) and started again. A failed step is
+recorded and the others go on; the exit status is non-zero if any failed.
+
+Record: `RUNS/reproduction_log.jsonl` gets a line per invocation and per step (command, exit
+status, wall time), across all invocations; from it `OUT/reproduction.json` and
+`OUT/REPRODUCTION.md` give the exact commands, the git commit, the machine and the wall
+times per dataset, method and step.
+
+`--scale smoke` swaps the cpu_small settings for seconds-long ones (tests of this machinery).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from stochmotion.files import shown, shown_in
+from stochmotion.project import project_root
+from stochmotion.reports.sweeps import (
+    SCALES,
+    STOCHASTIC,
+    Scale,
+    baseline_command,
+    evaluate_command,
+    quoted,
+    run,
+    thread_env,
+)
+
+DATASETS = ("h36m", "cmu")
+METHODS = (*STOCHASTIC, "none")
+BASELINES = ("zero_velocity", "real_motion")  # conf/baseline/*.yaml
+LOG_FILE = "reproduction_log.jsonl"
+BUDGET_MIN = 150.0
+
+
+def run_dir(runs: Path, dataset: str, method: str, seed: int, setting: str | None = None) -> Path:
+    """Where a method's run lives; below its setting's folder for a scale with several settings."""
+    return (runs / dataset / setting if setting else runs / dataset) / f"{method}-seed{seed}"
+
+
+def baseline_dir(runs: Path, dataset: str, baseline: str = "zero_velocity") -> Path:
+    return runs / dataset / baseline
+
+
+# ------------------------------------------------------------------------------ facts
+
+
+def git_state() -> dict:
+    """The commit of the working tree, and the files that differ from it (changed or not yet added)."""
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", *args], cwd=project_root(()), capture_output=True, text=True)
+        return done.stdout if done.returncode == 0 else ""
+
+    # Porcelain lines are "XY path": the status columns may start with a space.
+    changed = [line[3:] for line in git("status", "--porcelain").splitlines() if line.strip()]
+    return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
+
+
+def machine() -> dict:
+    """CPU model, cores, memory and software versions of this machine."""
+    import torch
+
+    info = {"platform": platform.platform(), "machine": platform.machine(), "python": platform.python_version(),
+            "torch": torch.__version__, "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads()}  # fmt: skip
+    for path, key, field in (("/proc/cpuinfo", "cpu", "model name"), ("/proc/meminfo", "memory", "MemTotal")):
+        try:
+            line = next(x for x in Path(path).read_text().splitlines() if x.startswith(field))
+            info[key] = line.split(":", 1)[1].strip()
+        except (OSError, StopIteration):
+            info[key] = None
+    return info
+
+
+# ------------------------------------------------------------------------------ steps
+
+
+class Reproduction:
+    """The steps of one invocation, each skipped when its output exists; see the module docstring."""
+
+    def __init__(self, scale: Scale, runs: Path, out: Path, seed: int = 0, sources: dict | None = None,
+                 train_args: tuple = (), eval_args: tuple = (), curves: bool = True, dry_run: bool = False,
+                 report_args: tuple = (), curves_on: tuple = ("h36m",), jobs: int = 1):  # fmt: skip
+        self.scale, self.runs, self.out, self.seed = scale, runs, out, seed
+        self.jobs = max(1, jobs)
+        self._log_lock = threading.Lock()
+        self.sources = sources or {}
+        self.train_args, self.eval_args, self.curves, self.dry_run = train_args, eval_args, curves, dry_run
+        self.report_args, self.curves_on = report_args, curves_on
+        self.invocation = uuid.uuid4().hex[:12]
+        self.failures: list[str] = []
+
+    # -- log
+    def log(self, **entry) -> None:
+        if self.dry_run:
+            return
+        self.runs.mkdir(parents=True, exist_ok=True)
+        with self._log_lock, open(self.runs / LOG_FILE, "a") as stream:
+            stream.write(json.dumps({"invocation": self.invocation, **entry}) + "\n")
+
+    def step(self, kind: str, dataset: str, method: str, command: list[str], env: dict | None = None) -> bool:
+        result = run(command, env, dry_run=self.dry_run)
+        self.log(event="step", step=kind, dataset=dataset, method=method, command=shlex.join(command),
+                 returncode=result.returncode, wall_s=round(result.wall_s, 1),
+                 started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(result.started)))  # fmt: skip
+        if result.returncode != 0:
+            self.failures.append(f"{dataset}/{method}: {kind} exited {result.returncode}")
+        return result.returncode == 0
+
+    # -- one dataset
+    def source_overrides(self, dataset: str) -> list[str]:
+        return [f"data.source={quoted(self.sources[dataset])}"] if dataset in self.sources else []
+
+    def baseline(self, dataset: str, baseline: str) -> None:
+        out = baseline_dir(self.runs, dataset, baseline)
+        if (out / "metrics.json").is_file():
+            print(f"= {out}: evaluated already")
+            return
+        overrides = [*self.source_overrides(dataset), *self.eval_args, *(["overwrite=true"] if out.exists() else [])]
+        self.step("baseline", dataset, baseline, baseline_command(baseline, dataset, out, self.scale, overrides))
+
+    def wants_curves(self, dataset: str, method: str) -> bool:
+        return self.curves and method in STOCHASTIC and dataset in self.curves_on
+
+    def settings(self) -> tuple[str | None, ...]:
+        """The experiments trained side by side (None: the scale's own, in the flat layout)."""
+        return self.scale.settings or (None,)
+
+    def run_dir(self, dataset: str, method: str, setting: str | None) -> Path:
+        return run_dir(self.runs, dataset, method, self.seed, setting)
+
+    @staticmethod
+    def label(method: str, setting: str | None) -> str:
+        return f"{setting}/{method}" if setting else method
+
+    def train_command(self, dataset: str, method: str, directory: Path, setting: str | None = None) -> list[str]:
+        curves = self.wants_curves(dataset, method)
+        return [
+            sys.executable, "train.py", f"experiment={setting or self.scale.experiment}", f"data={dataset}",
+            f"conditioning={method}", f"seed={self.seed}", f"hydra.run.dir={quoted(directory)}",
+            *(["callbacks=[default,training_curves]", *self.scale.curves_train] if curves else []),
+            *self.scale.train, *self.source_overrides(dataset), *self.train_args,
+        ]  # fmt: skip
+
+    def train(self, dataset: str, method: str, setting: str | None = None, env: dict | None = None) -> bool:
+        from stochmotion.reports.discovery import ATTEMPT, training_status
+
+        directory = self.run_dir(dataset, method, setting)
+        label = self.label(method, setting)
+        status = training_status(directory)["status"] if directory.exists() else "absent"
+        if status == "finished":
+            print(f"= {directory}: trained already")
+            return True
+        if status != "absent" and (directory / "checkpoints" / "last.ckpt").is_file():
+            command = [sys.executable, "train.py", f"resume={quoted(directory)}"]
+            return self.step("resume", dataset, label, command, env)
+        if status != "absent" and not self.dry_run:
+            aside = directory.with_name(f"{directory.name}{ATTEMPT}{time.strftime('%Y%m%d-%H%M%S')}")
+            shutil.move(directory, aside)
+            print(f"= {directory}: {status} without a checkpoint, moved to {aside}")
+        return self.step("train", dataset, label, self.train_command(dataset, method, directory, setting), env)
+
+    def evaluate(self, dataset: str, method: str, setting: str | None = None) -> None:
+        directory = self.run_dir(dataset, method, setting)
+        if (directory / "eval" / "metrics.json").is_file():
+            print(f"= {directory}: evaluated already")
+            return
+        overrides = [*self.eval_args, *(["overwrite=true"] if (directory / "eval" / "samples.npz").exists() else [])]
+        self.step("evaluate", dataset, self.label(method, setting), evaluate_command(directory, self.scale, overrides))
+
+    def quality_curves(self, dataset: str, method: str, setting: str | None = None) -> None:
+        from stochmotion.evaluation.curves import CURVES_FILE, checkpoint_step, read_curves
+
+        directory = self.run_dir(dataset, method, setting)
+        steps = {checkpoint_step(p) for p in (directory / "checkpoints" / "periodic").glob("*.ckpt")}
+        rows = read_curves(directory / CURVES_FILE)
+        if steps and all(rows.get(s, {}).get("quality") for s in steps):
+            print(f"= {directory}: quality curve measured already")
+            return
+        command = [sys.executable, "-m", "stochmotion.evaluation.curves", "--quality", *self.scale.curves, str(directory)]
+        self.step("curves", dataset, self.label(method, setting), command)
+
+    def after_training(self, dataset: str, method: str, setting: str | None) -> None:
+        self.evaluate(dataset, method, setting)
+        if self.wants_curves(dataset, method):
+            self.quality_curves(dataset, method, setting)
+
+    def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
+        for baseline in BASELINES:
+            self.baseline(dataset, baseline)
+        runs = [(setting, method) for setting in self.settings() for method in methods]
+        if self.jobs == 1:
+            for setting, method in runs:
+                if self.train(dataset, method, setting) or self.dry_run:
+                    self.after_training(dataset, method, setting)
+            return
+        env = thread_env(self.jobs)  # N trainings at a time, each with its share of the cores
+        with ThreadPoolExecutor(max_workers=self.jobs) as pool:
+            trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env), runs))
+        for (setting, method), done in zip(runs, trained):
+            if done or self.dry_run:
+                self.after_training(dataset, method, setting)
+
+    # -- record
+    def report(self) -> None:
+        from stochmotion.reports.tables import main as reports_main
+
+        command = [sys.executable, "-m", "stochmotion.reports", "--runs", str(self.runs), "--out", str(self.out),
+                   "--force", *self.report_args]  # its own folder, regenerated at every part  # fmt: skip
+        print("+ " + shlex.join(command), flush=True)
+        if self.dry_run:
+            return
+        started = time.time()
+        returncode = reports_main(command[3:])
+        self.log(event="step", step="report", dataset="", method="", command=shlex.join(command),
+                 returncode=returncode, wall_s=round(time.time() - started, 1),
+                 started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)))  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ record
+
+
+def read_log(runs: Path) -> list[dict]:
+    path = runs / LOG_FILE
+    if not path.is_file():
+        return []
+    entries = []
+    for line in path.read_text().splitlines():
+        try:
+            entries.append(json.loads(line))
+        except ValueError:
+            continue  # a line cut short by an interruption
+    return entries
+
+
+def summarise(entries: list[dict]) -> dict:
+    """Invocations, and wall times per dataset, method and step over all of them."""
+    invocations = {e["invocation"]: e for e in entries if e.get("event") == "start"}
+    ends = {e["invocation"]: e for e in entries if e.get("event") == "end"}
+    steps = [e for e in entries if e.get("event") == "step"]
+    per_method: dict = defaultdict(lambda: defaultdict(float))
+    per_dataset: dict = defaultdict(float)
+    for e in steps:
+        if e["dataset"]:
+            per_method[f"{e['dataset']}/{e['method']}"][e["step"]] += e["wall_s"]
+            per_dataset[e["dataset"]] += e["wall_s"]
+    total = sum(e["wall_s"] for e in steps)
+    return {
+        "invocations": [{**invocations[i], "wall_s": ends.get(i, {}).get("wall_s"), "finished": i in ends} for i in invocations],
+        "steps": steps,
+        "wall_s": {"total": round(total, 1), "per_dataset": {k: round(v, 1) for k, v in per_dataset.items()},
+                   "per_method": {k: {s: round(t, 1) for s, t in v.items()} for k, v in per_method.items()}},
+        "failed_steps": [e for e in steps if e["returncode"] != 0],
+    }  # fmt: skip
+
+
+def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
+    """OUT/reproduction.json and OUT/REPRODUCTION.md from the log of every invocation."""
+    summary = summarise(read_log(runs))
+    out.mkdir(parents=True, exist_ok=True)
+    json_path, md_path = out / "reproduction.json", out / "REPRODUCTION.md"
+    json_path.write_text(json.dumps(summary, indent=1) + "\n")
+    minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731
+    wall = summary["wall_s"]
+    lines = ["# CPU-scale reproduction: how these files were made", "",
+             "Commands ran from the repository root; paths below it are shown relative to it.", "",
+             f"Runs: `{shown(runs, project_root(()))}`. Total wall time of all steps: {minutes(wall['total'])} min "
+             f"(budget {BUDGET_MIN:.0f} min on 2 cores).", "", "## Invocations", ""]  # fmt: skip
+    for inv in summary["invocations"]:
+        git = inv.get("git", {})
+        dirty = f" with uncommitted changes to {', '.join(git['changed_files'])}" if git.get("dirty") else ""
+        took = f"{minutes(inv['wall_s'])} min" if inv.get("wall_s") is not None else "interrupted"
+        lines += [f"- {inv['started']} ({took}): `{shown_in(inv['command'], project_root(()))}`", f"  - git commit `{git.get('commit')}`{dirty}"]
+    machines = {json.dumps(inv.get("machine"), sort_keys=True) for inv in summary["invocations"]}
+    lines += ["", "## Machine", ""]
+    for described in sorted(machines):
+        facts = json.loads(described) or {}
+        lines.append("- " + ", ".join(f"{k}: {v}" for k, v in facts.items()))
+    lines += ["", "## Wall times (minutes)", "", "| dataset / method | " + " | ".join(STEP_NAMES) + " | total |",
+              "|---" * (len(STEP_NAMES) + 2) + "|"]  # fmt: skip
+    for key, steps in sorted(wall["per_method"].items()):
+        cells = [minutes(steps[s]) if s in steps else "" for s in STEP_NAMES]
+        lines.append(f"| {key} | " + " | ".join(cells) + f" | {minutes(sum(steps.values()))} |")
+    for dataset, seconds in sorted(wall["per_dataset"].items()):
+        lines.append(f"| **{dataset}** |" + " |" * len(STEP_NAMES) + f" {minutes(seconds)} |")
+    lines += ["", "## Steps", "", "Every command, in order, with its exit status and wall time:", ""]
+    for e in summary["steps"]:
+        lines.append(f"- {e['started']} `{shown_in(e['command'], project_root(()))}`: exit {e['returncode']}, {e['wall_s']:.0f} s")
+    if summary["failed_steps"]:
+        lines += ["", "## Failed steps", ""] + [f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'], project_root(()))}`"
+                                                for e in summary["failed_steps"]]  # fmt: skip
+    md_path.write_text("\n".join(lines) + "\n")
+    return json_path, md_path
+
+
+STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
+
+
+# ------------------------------------------------------------------------------ entry
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.reproduce", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scale", default=os.environ.get("STOCHMOTION_REPRODUCE_SCALE", "cpu_small"), choices=sorted(SCALES))
+    parser.add_argument("--dataset", default="all", choices=("all", *DATASETS))
+    parser.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated subset of {','.join(METHODS)}")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--runs", help="where the runs go (default runs/SCALE)")
+    parser.add_argument("--out", help="where tables, figures and the record go (default reports/SCALE)")
+    parser.add_argument("--source", action="append", default=[], metavar="DATASET=PATH",
+                        help="the release of a dataset, if not in the default place (repeatable)")
+    parser.add_argument("--train-arg", action="append", default=[], help="extra train.py override (repeatable)")
+    parser.add_argument("--eval-arg", action="append", default=[], help="extra evaluate.py override (repeatable)")
+    parser.add_argument("--report-arg", action="append", default=[], help="extra python -m stochmotion.reports option")
+    parser.add_argument("--no-curves", action="store_true", help="skip the Fig. 5-6 training curves")
+    parser.add_argument("--curves-on", default="h36m", help="datasets whose runs get Fig. 5-6 curves (default h36m)")
+    parser.add_argument("--settings", help="comma-separated subset of the scale's settings (default all); "
+                        "the report goes to OUT/<settings> unless --out is given")
+    parser.add_argument("--jobs", type=int, default=1, help="training runs at a time, the cores shared out (default 1)")
+    parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
+    args = parser.parse_args(argv)  # fmt: skip
+    methods = tuple(m for m in args.methods.split(",") if m)
+    unknown = sorted(set(methods) - set(METHODS))
+    sources = dict(s.split("=", 1) for s in args.source if "=" in s)
+    if unknown or len(sources) != len(args.source):
+        print(f"error: unknown methods {unknown} or a --source without DATASET=PATH", file=sys.stderr)
+        return 2
+    scale = SCALES[args.scale]
+    if args.settings:
+        settings = tuple(s for s in args.settings.split(",") if s)
+        if not settings or set(settings) - set(scale.settings):
+            print(f"error: --settings {args.settings}: the {scale.name} scale has {', '.join(scale.settings) or 'no settings'}",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        scale = dataclasses.replace(scale, settings=settings)
+    runs = Path(args.runs or f"runs/{args.scale}").resolve()
+    out = Path(args.out or f"reports/{args.scale}" + (f"/{'+'.join(scale.settings)}" if args.settings else "")).resolve()
+    report_args = tuple(args.report_arg) + (("--setting", scale.settings[0]) if args.settings and len(scale.settings) == 1 else ())
+    reproduction = Reproduction(scale, runs, out, args.seed, sources, tuple(args.train_arg),
+                                tuple(args.eval_arg), not args.no_curves, args.dry_run, report_args,
+                                tuple(args.curves_on.split(",")), args.jobs)  # fmt: skip
+    started = time.time()
+    command = shlex.join([sys.executable, "-m", "stochmotion.reports.reproduce", *(sys.argv[1:] if argv is None else argv)])
+    reproduction.log(event="start", command=command, started=time.strftime("%Y-%m-%dT%H:%M:%S"), git=git_state(),
+                     machine=machine(), scale=args.scale)  # fmt: skip
+    for dataset in DATASETS if args.dataset == "all" else (args.dataset,):
+        reproduction.dataset(dataset, methods)
+    if not args.dry_run:
+        write_record(runs, out)  # so that the report's index links it; rewritten below with the report's time
+    reproduction.report()
+    reproduction.log(event="end", wall_s=round(time.time() - started, 1))
+    if not args.dry_run:
+        write_record(runs, out)
+    for failure in reproduction.failures:
+        print(f"failed: {failure}", file=sys.stderr)
+    return 1 if reproduction.failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,284 @@
+"""The sweeps of sweeps/ (Hydra multirun definitions) and the driver that turns one into tables.
+
+    python -m stochmotion.reports.sweeps table1 --scale cpu_small --jobs 2
+    python -m stochmotion.reports.sweeps table23 --scale paper --launcher slurm --seeds 0,1,2 \\
+        -- hydra.launcher.partition=gpu
+    python -m stochmotion.reports.sweeps fig56 --scale cpu_small --dry-run    # print the commands only
+
+A sweep file (`sweeps/<name>.yaml`) is a `# @package _global_` config that train.py loads as
+`+sweeps=<name>` once `hydra.searchpath` includes the repository root: its
+`hydra.sweeper.params` are the axes (data x conditioning x seed) and its `sweep:` block says
+which baselines the driver evaluates and whether it measures the Quality of every periodic
+checkpoint. The scale is the experiment (`experiment=cpu_small` or `experiment=paper`).
+
+The driver runs, in order, each step being a plain command it prints first:
+
+1. `python train.py -m ... +sweeps=<name> experiment=<scale> seed=<seeds>` with the basic
+   launcher (`--jobs 1`), the joblib one (`--jobs N`, conf/hydra/launcher/local_parallel.yaml)
+   or SLURM (`--launcher slurm`, conf/hydra/launcher/slurm.yaml), into
+   `RUNS/<name>/<time>/<data>_<conditioning>_seed<seed>/`;
+2. `python evaluate.py run_dir=RUN` for every finished run not evaluated yet, and
+   `python evaluate.py baseline=...` for the sweep's baselines, `--jobs` at a time;
+3. with `quality_curves`, `python -m stochmotion.evaluation.curves --quality RUN` per run;
+4. `python -m stochmotion.reports --runs RUNS --out OUT --force` (the driver's own output
+   folder, regenerated from all the scale's sweeps).
+
+A job that fails does not stop the others (its run directory keeps `failure.json`, and the
+tables mark its cells); the driver exits non-zero when any step failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from stochmotion.project import project_root
+
+STOCHASTIC = ("yan", "walker", "barsoum", "mixmatch")
+
+
+@dataclass(frozen=True)
+class Scale:
+    """What a scale means for every step: the experiment and the options of each command."""
+
+    name: str
+    experiment: str  # conf/experiment/<experiment>.yaml; the dataset comes from data=
+    seeds: str  # the default seed axis
+    evaluate: tuple[str, ...]  # evaluate.py overrides
+    train: tuple[str, ...] = ()  # extra train.py overrides
+    curves_train: tuple[str, ...] = ()  # extra train.py overrides of the Fig. 5-6 sweep
+    curves: tuple[str, ...] = ()  # python -m stochmotion.evaluation.curves options
+    # Experiments the reproduction trains side by side, each its own table (default: `experiment`).
+    settings: tuple[str, ...] = ()
+
+
+SCALES: dict[str, Scale] = {
+    "paper": Scale(
+        "paper", "paper", "0,1,2",
+        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=25000"),
+        curves_train=("callbacks.periodic_checkpoint.every_n_train_steps=2000",),
+        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "5000", "--quality-epochs", "10"),
+    ),
+    "cpu_small": Scale(
+        "cpu_small", "cpu_small", "0",
+        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
+        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
+    ),
+    # Human3.6M only, 20K iterations, under the two teacher-forcing lengths (conf/experiment/cpu_long*.yaml).
+    "cpu_long": Scale(
+        "cpu_long", "cpu_long", "0",
+        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
+        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
+        settings=("cpu_long", "cpu_long_short_tf"),
+    ),
+    # Minutes in all, for tests of the machinery: the numbers mean nothing.
+    "smoke": Scale(
+        "smoke", "smoke", "0",
+        evaluate=("k=4", "n_conditions=6", "euler_k=4", "inception=false", "quality=false"),
+        train=("data.windows_per_epoch=128", "data.val_windows=32", "trainer.max_epochs=2",
+               "model.hidden_size=16", "trainer.enable_progress_bar=false",
+               "trainer.enable_model_summary=false", "callbacks.periodic_checkpoint.every_n_train_steps=2"),
+        curves_train=("callbacks.training_curves.n_conditions=6", "callbacks.training_curves.k=4"),
+        curves=("--n-conditions", "6", "--k", "4", "--quality-n", "16", "--quality-epochs", "1"),
+    ),  # fmt: skip
+}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep file's axes and driver options."""
+
+    name: str
+    path: Path
+    datasets: tuple[str, ...]
+    methods: tuple[str, ...]
+    seeds: str
+    baselines: tuple[str, ...] = ()
+    quality_curves: bool = False
+    tables: tuple[str, ...] = field(default_factory=tuple)
+
+
+def sweeps_dir() -> Path:
+    return project_root(("sweeps",)) / "sweeps"
+
+
+def available_sweeps() -> list[str]:
+    return sorted(p.stem for p in sweeps_dir().glob("*.yaml"))
+
+
+def load_sweep(name: str) -> Sweep:
+    """sweeps/<name>.yaml read as plain YAML (its Hydra defaults list is not needed here)."""
+    path = sweeps_dir() / f"{name}.yaml"
+    if not path.is_file():
+        raise ValueError(f"no sweep {name!r}: expected {path}; available: {', '.join(available_sweeps())}")
+    conf = OmegaConf.to_container(OmegaConf.load(path))
+    params = conf.get("hydra", {}).get("sweeper", {}).get("params", {})
+    info = conf.get("sweep", {})
+    missing = [key for key in ("data", "conditioning") if key not in params]
+    if missing:
+        raise ValueError(f"{path}: hydra.sweeper.params lacks {missing}")
+    split = lambda value: tuple(str(value).split(","))  # noqa: E731
+    return Sweep(
+        name=name, path=path, datasets=split(params["data"]), methods=split(params["conditioning"]),
+        seeds=str(params.get("seed", "0")), baselines=tuple(info.get("baselines") or ()),
+        quality_curves=bool(info.get("quality_curves", False)), tables=tuple(info.get("tables") or ()),
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ commands
+
+
+def quoted(value: str | Path) -> str:
+    """A Hydra override value, in single quotes when it holds characters the grammar reserves."""
+    value = str(value)
+    if re.fullmatch(r"[\w/.:+@-]+", value):
+        return value
+    return "'" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def launcher_overrides(launcher: str, jobs: int) -> list[str]:
+    if launcher == "slurm":
+        return ["hydra/launcher=slurm"]
+    if launcher != "local":
+        raise ValueError(f"launcher={launcher!r}; expected local or slurm")
+    return ["hydra/launcher=local_parallel", f"hydra.launcher.n_jobs={jobs}"] if jobs > 1 else []
+
+
+def train_command(sweep: Sweep, scale: Scale, seeds: str, sweep_dir: Path, launcher: str = "local",
+                  jobs: int = 1, overrides: Sequence[str] = ()) -> list[str]:  # fmt: skip
+    """The Hydra multirun of a sweep at a scale."""
+    extra = list(scale.train) + (list(scale.curves_train) if sweep.quality_curves else [])
+    return [
+        sys.executable, "train.py", "-m", f"hydra.searchpath=[{quoted('file://' + str(project_root()))}]",
+        f"+sweeps={sweep.name}", f"experiment={scale.experiment}", f"seed={seeds}",
+        f"hydra.sweep.dir={quoted(sweep_dir)}", *launcher_overrides(launcher, jobs), *extra, *overrides,
+    ]  # fmt: skip
+
+
+def evaluate_command(run_dir: Path, scale: Scale, overrides: Sequence[str] = ()) -> list[str]:
+    return [sys.executable, "evaluate.py", f"run_dir={quoted(run_dir)}", *scale.evaluate, *overrides]
+
+
+def baseline_command(baseline: str, dataset: str, out_dir: Path, scale: Scale, overrides: Sequence[str] = ()) -> list[str]:
+    return [sys.executable, "evaluate.py", f"baseline={baseline}", f"data={dataset}",
+            f"hydra.run.dir={quoted(out_dir)}", *scale.evaluate, *overrides]  # fmt: skip
+
+
+def curves_command(run_dirs: Sequence[Path], scale: Scale) -> list[str]:
+    return [sys.executable, "-m", "stochmotion.evaluation.curves", "--quality", *scale.curves, *map(str, run_dirs)]
+
+
+def reports_command(runs: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "stochmotion.reports", "--runs", str(runs), "--out", str(out), "--force"]
+
+
+def thread_env(jobs: int) -> dict[str, str]:
+    """The environment of parallel jobs: the cores shared out, unless the caller set threads."""
+    env = dict(os.environ)
+    if jobs > 1 and "OMP_NUM_THREADS" not in env:
+        env["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
+    return env
+
+
+@dataclass
+class StepResult:
+    command: list[str]
+    returncode: int
+    wall_s: float
+    started: float
+
+
+def run(command: Sequence[str], env: dict | None = None, dry_run: bool = False) -> StepResult:
+    """Run one command from the repository root, printing it first."""
+    print("+ " + shlex.join(command), flush=True)
+    started = time.time()
+    if dry_run:
+        return StepResult(list(command), 0, 0.0, started)
+    returncode = subprocess.run(command, cwd=project_root(), env=env).returncode
+    return StepResult(list(command), returncode, time.time() - started, started)
+
+
+def run_all(commands: Sequence[Sequence[str]], jobs: int = 1, dry_run: bool = False) -> list[StepResult]:
+    """Independent commands, `jobs` at a time (each with its share of the cores)."""
+    env = thread_env(jobs)
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        return list(pool.map(lambda command: run(command, env, dry_run), commands))
+
+
+def run_state(run_dir: Path) -> str:
+    """finished | failed | incomplete, from stochmotion.training.run.run_status when it exists."""
+    from stochmotion.reports.discovery import training_status
+
+    return training_status(run_dir)["status"]
+
+
+def training_runs(folder: Path) -> list[Path]:
+    """Training run directories (holding a training config.yaml or a failure.json) below `folder`."""
+    from stochmotion.reports.discovery import training_run_dirs
+
+    return sorted(training_run_dirs(folder)) if folder.is_dir() else []
+
+
+# ------------------------------------------------------------------------------ driver
+
+
+def drive(sweep: Sweep, scale: Scale, runs: Path, out: Path, seeds: str | None = None, launcher: str = "local",
+          jobs: int = 1, overrides: Sequence[str] = (), dry_run: bool = False) -> int:  # fmt: skip
+    """Train, evaluate and report one sweep; returns 0 when every step succeeded."""
+    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
+    sweep_dir = (runs / sweep.name / stamp).resolve()
+    seeds = seeds or scale.seeds
+    results = [run(train_command(sweep, scale, seeds, sweep_dir, launcher, jobs, overrides), thread_env(jobs), dry_run)]
+    if results[0].returncode != 0:
+        print(f"warning: some training jobs failed (exit {results[0].returncode}); continuing with the others", file=sys.stderr)
+    data_overrides = [o for o in overrides if o.startswith(("data.source=", "paths."))]
+    evaluations = [baseline_command(b, d, sweep_dir / f"{d}_{b}", scale, data_overrides)
+                   for b in sweep.baselines for d in sweep.datasets]  # fmt: skip
+    finished = [] if dry_run else [r for r in training_runs(sweep_dir) if run_state(r) == "finished"]
+    evaluations += [evaluate_command(r, scale) for r in finished if not (r / "eval" / "metrics.json").is_file()]
+    results += run_all(evaluations, jobs, dry_run)
+    if sweep.quality_curves and (finished or dry_run):
+        results.append(run(curves_command(finished or [sweep_dir / "RUN"], scale), dry_run=dry_run))
+    results.append(run(reports_command(runs, out), dry_run=dry_run))
+    failed = [r for r in results if r.returncode != 0]
+    for result in failed:
+        print(f"failed (exit {result.returncode}): {shlex.join(result.command)}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.sweeps", description=__doc__.split("\n\n")[0],
+                                     epilog="Arguments after -- are passed to train.py (e.g. data.source=...).")  # fmt: skip
+    parser.add_argument("sweep", help=f"one of: {', '.join(available_sweeps())}")
+    parser.add_argument("--scale", default="cpu_small", choices=sorted(SCALES))
+    parser.add_argument("--seeds", help="seed axis, e.g. 0,1,2 (default: 0,1,2 at paper scale, 0 otherwise)")
+    parser.add_argument("--launcher", default="local", choices=("local", "slurm"))
+    parser.add_argument("--jobs", type=int, default=1, help="local jobs at once (joblib launcher when > 1)")
+    parser.add_argument("--runs", help="folder of this scale's sweeps (default runs/sweeps/SCALE)")
+    parser.add_argument("--out", help="folder of the tables and figures (default reports/sweeps/SCALE)")
+    parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
+    args, overrides = parser.parse_known_args(argv)
+    overrides = [o for o in overrides if o != "--"]
+    try:
+        sweep = load_sweep(args.sweep)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    runs = Path(args.runs or f"runs/sweeps/{args.scale}").resolve()
+    out = Path(args.out or f"reports/sweeps/{args.scale}").resolve()
+    return drive(sweep, SCALES[args.scale], runs, out, args.seeds, args.launcher, args.jobs, overrides, args.dry_run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

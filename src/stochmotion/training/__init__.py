@@ -1,0 +1,1 @@
+"""Training infrastructure: one run (`run`), its callbacks and loggers, several processes (`distributed`)."""
