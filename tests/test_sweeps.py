@@ -142,6 +142,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert set(record["wall_s"]["per_method"]["h36m/none"]) == {"train", "evaluate"}
     text = (tmp_path / "out" / "REPRODUCTION.md").read_text()
     assert "stochmotion.reports.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
+    assert "min from start to end" in text and "steps of parallel jobs overlap" in text
     assert f"{ROOT}/" not in text and f"`{tmp_path / 'runs'}`" in text  # paths below the repository shown relative
     table = (tmp_path / "out" / "table3.md").read_text()
     assert "| Zero-velocity |" in table and "| Deterministic GRU |" in table

@@ -69,7 +69,6 @@ DATASETS = ("h36m", "cmu")
 METHODS = (*STOCHASTIC, "none")
 BASELINES = ("zero_velocity", "real_motion")  # conf/baseline/*.yaml
 LOG_FILE = "reproduction_log.jsonl"
-BUDGET_MIN = 150.0
 
 
 def run_dir(runs: Path, dataset: str, method: str, seed: int, setting: str | None = None) -> Path:
@@ -301,10 +300,12 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
     json_path.write_text(json.dumps(summary, indent=1) + "\n")
     minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731
     wall = summary["wall_s"]
+    elapsed = sum(inv["wall_s"] for inv in summary["invocations"] if inv.get("wall_s") is not None)
     lines = ["# CPU-scale reproduction: how these files were made", "",
              "Commands ran from the repository root; paths below it are shown relative to it.", "",
-             f"Runs: `{shown(runs, project_root(()))}`. Total wall time of all steps: {minutes(wall['total'])} min "
-             f"(budget {BUDGET_MIN:.0f} min on 2 cores).", "", "## Invocations", ""]  # fmt: skip
+             f"Runs: `{shown(runs, project_root(()))}`. The invocations took {minutes(elapsed)} min from start to "
+             f"end; the steps' wall times add up to {minutes(wall['total'])} min (steps of parallel jobs overlap).",
+             "", "## Invocations", ""]  # fmt: skip
     for inv in summary["invocations"]:
         git = inv.get("git", {})
         dirty = f" with uncommitted changes to {', '.join(git['changed_files'])}" if git.get("dirty") else ""
