@@ -32,7 +32,7 @@ class ProjectRootError(RuntimeError):
 
 def project_root(needs: tuple[str, ...] = ("conf/train.yaml", "train.py")) -> Path:
     """The checkout's root, checked to hold `needs` (paths relative to it)."""
-    root = Path(os.environ.get(ROOT_VARIABLE) or Path.cwd()).absolute()
+    root = _candidate_root()
     missing = [need for need in needs if not (root / need).exists()]
     if missing:
         where = f"${ROOT_VARIABLE}" if os.environ.get(ROOT_VARIABLE) else "the working directory"
@@ -45,4 +45,8 @@ def project_root(needs: tuple[str, ...] = ("conf/train.yaml", "train.py")) -> Pa
 
 def default_literature() -> Path:
     """reports/literature.csv of the checkout (the working directory or $STOCHMOTION_ROOT)."""
-    return Path(os.environ.get(ROOT_VARIABLE) or Path.cwd()).absolute() / LITERATURE
+    return _candidate_root() / LITERATURE
+
+
+def _candidate_root() -> Path:
+    return Path(os.environ.get(ROOT_VARIABLE) or Path.cwd()).absolute()
