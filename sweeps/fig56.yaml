@@ -11,13 +11,14 @@ defaults:
 sweep:
   name: fig56
   tables: []
-  baselines: []
+  figures: [fig5, fig6]
   quality_curves: true
 hydra:
   sweeper:
     params:
       data: h36m
-      conditioning: yan,walker,barsoum,mixmatch
+      # The schemes of conf/conditioning whose `report:` names these tables or figures.
+      conditioning: ${stochmotion_schemes:${sweep.tables},${sweep.figures}}
       seed: "0"
   sweep:
     dir: runs/sweeps/fig56/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,5 +1,5 @@
 # @package _global_
-# Table 1: quality and diversity of the four stochastic schemes on Human3.6M and CMU (SPEC 5).
+# Table 1: quality and diversity of the stochastic schemes on Human3.6M and CMU (SPEC 5).
 #
 #   make sweep-table1 SCALE=cpu_small JOBS=2      # train, evaluate, report
 #   make sweep-table1 SCALE=paper LAUNCHER=slurm SLURM_ARGS="hydra.launcher.partition=gpu"
@@ -11,13 +11,14 @@
 sweep:
   name: table1
   tables: [table1]
-  baselines: [real_motion, zero_velocity]  # evaluated, not trained, by the sweep driver: Quality's reference rows
+  figures: []
   quality_curves: false  # Quality of every periodic checkpoint (Fig. 6)
 hydra:
   sweeper:
     params:
       data: h36m,cmu
-      conditioning: yan,walker,barsoum,mixmatch
+      # The schemes of conf/conditioning whose `report:` names these tables or figures.
+      conditioning: ${stochmotion_schemes:${sweep.tables},${sweep.figures}}
       seed: "0"
   sweep:
     dir: runs/sweeps/table1/${now:%Y-%m-%d_%H-%M-%S}

@@ -63,12 +63,13 @@ def test_fig4_and_gif_show_the_truth_and_the_samples_of_one_condition(tmp_path):
 def test_curve_figures_draw_what_exists_and_say_what_is_missing(tmp_path):
     curves = [F.Curve("mixmatch", "h36m", s, write_curves(tmp_path / f"mm{s}.csv")) for s in (0, 1)]
     curves.append(F.Curve("yan", "h36m", 0, write_curves(tmp_path / "yan.csv", quality=False)))
-    path, problems = F.fig5_latent_diversity(curves, tmp_path / "fig5.png")
-    assert path.is_file() and problems == ["fig5: barsoum: no curves on h36m"]
-    path, problems = F.fig6_diversity_quality(curves, tmp_path / "fig6.png")
+    path, problems, drawn = F.fig5_latent_diversity(curves, tmp_path / "fig5.png")
+    assert path.is_file() and problems == ["fig5: barsoum: no curves on h36m"] and drawn == ["yan", "mixmatch"]
+    path, problems, drawn6 = F.fig6_diversity_quality(curves, tmp_path / "fig6.png")
     assert path.is_file()
     assert "fig6: walker: no curves on h36m" in problems and any(p.startswith("fig6: yan: no quality") for p in problems)
-    path, problems = F.fig5_latent_diversity([], tmp_path / "empty.png")
+    assert drawn6 == ["yan", "mixmatch"]  # yan's diversity is drawn though its quality is missing
+    path, problems, _ = F.fig5_latent_diversity([], tmp_path / "empty.png")
     assert path.is_file() and "no run has a curves.csv" in problems[0]
 
 

@@ -87,10 +87,15 @@ def test_cells_are_means_over_seeds_with_std_and_name_their_runs(runs, tmp_path)
     assert "h36m, seeds 0, 1, 2: " in markdown
 
 
-def test_sources_are_named_relative_to_the_working_directory_when_below_it(runs, tmp_path, monkeypatch):
+def test_sources_are_named_relative_to_the_working_directory_when_below_it(runs, tmp_path, monkeypatch, capsys):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)  # runs not below the working directory: absolute paths
+    monkeypatch.delenv("STOCHMOTION_ROOT", raising=False)
+    assert main(["--runs", str(runs), "--out", "absolute", "--no-figures"]) == 1  # the methods come from conf/
+    assert "is not a stochmotion checkout: no conf" in capsys.readouterr().err
+    assert not (elsewhere / "absolute").exists()
+    monkeypatch.setenv("STOCHMOTION_ROOT", str(ROOT))  # the checkout named, the working directory elsewhere
     assert main(["--runs", str(runs), "--out", "absolute", "--no-figures"]) == 0
     assert f"`{runs}/" in (elsewhere / "absolute" / "table1.md").read_text()
     monkeypatch.chdir(tmp_path)  # made from the folder holding runs/: the files name runs/...

@@ -131,7 +131,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert done.returncode == 0, done.stderr[-3000:]
     run = reproduce.run_dir(tmp_path / "runs", "h36m", "none", 0)
     assert (run / "eval" / "metrics.json").is_file()
-    for baseline in reproduce.BASELINES:
+    for baseline in reproduce.baselines():
         assert (reproduce.baseline_dir(tmp_path / "runs", "h36m", baseline) / "metrics.json").is_file()
     assert reproduce.main([*args, "--report-arg=--no-figures"]) == 0  # everything done already: only the report
     entries = reproduce.read_log(tmp_path / "runs")

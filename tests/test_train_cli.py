@@ -17,13 +17,14 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from stochmotion import methods
 from stochmotion.model import Backbone
 from stochmotion.training.run import load_run_config, train
 
 os.environ["WANDB_MODE"] = "disabled"
 
 ROOT = Path(__file__).resolve().parents[1]
-SCHEMES = ("mixmatch", "yan", "walker", "barsoum", "none")
+SCHEMES = methods.schemes(conf=ROOT / "conf")  # every conf/conditioning/*.yaml
 TINY = (
     "experiment=smoke",
     "data.n_predicted=8",
@@ -179,6 +180,7 @@ def test_mixmatch_uses_its_noise_and_the_deterministic_model_cannot(tmp_path):
             "data.windows_per_epoch=800", "trainer.check_val_every_n_epoch=10", "trainer.log_every_n_steps=50",
             "callbacks.periodic_checkpoint.every_n_train_steps=1000",
             "model.kl_annealing.midpoint=100", "model.kl_annealing.steepness=0.05", "model.curriculum.end_step=100",
+            "trainer.max_time=null",  # 300 steps, not smoke's 90 s (a loaded machine may need longer)
         )  # fmt: skip
         metrics, objects = train(cfg)
         assert metrics["global_step"] == 300

@@ -8,3 +8,10 @@ posterior_future_at_indices: false
 placement: position
 # dim z; null = L - n (rank placement needs exactly that).
 latent_size: null
+# How tables, figures and sweeps show it (stochmotion.methods; not passed to the class).
+report:
+  label: Mix-and-Match
+  colour: "#d62728"
+  order: 40
+  rows: [table1, table2, table3]
+  figures: [fig4, fig5, fig6]

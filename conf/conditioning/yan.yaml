@@ -4,3 +4,10 @@ alpha: 0.5
 # As for Mix-and-Match (conf/conditioning/mixmatch.yaml); with I fixed both give fixed slots.
 placement: position
 latent_size: null
+# How tables, figures and sweeps show it (stochmotion.methods; not passed to the class).
+report:
+  label: Yan et al. (concatenation)
+  colour: "#1f77b4"
+  order: 10
+  rows: [table1, table2]
+  figures: [fig5, fig6]

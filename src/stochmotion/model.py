@@ -34,6 +34,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from stochmotion.conditioning import Conditioning, weight_norm
+from stochmotion.methods import strip_report
 from stochmotion.data.constants import ConstantRotations
 from stochmotion.geometry import quat_normalize, quat_sign_aware_sq_error
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
@@ -119,8 +120,9 @@ class Backbone(L.LightningModule):
 
         self.past_encoder = nn.GRU(pose, hidden_size, batch_first=True)
         self.future_encoder = nn.GRU(pose, hidden_size, batch_first=True)
+        # The `report:` block says how reports show the scheme (stochmotion.methods), not how to build it.
         self.conditioning: Conditioning = hydra.utils.instantiate(
-            conditioning, hidden_size=hidden_size, pose_size=pose
+            strip_report(conditioning), hidden_size=hidden_size, pose_size=pose
         )
         if not self.conditioning.encodes_future:
             # Neither run nor trained (DDP needs every trained parameter in every step); kept so

@@ -10,6 +10,7 @@ nothing but call it. Importing this module registers them too.
     stochmotion_on_rank_zero(value, otherwise)     value on global rank 0 only (Hydra's .hydra/)
     stochmotion_log_file(path)                     train.log on rank 0, the null device elsewhere
     stochmotion_cache_dir()                        conf/paths/default.yaml: $STOCHMOTION_CACHE or .cache/stochmotion
+    stochmotion_schemes(outputs...)                sweeps/*.yaml: the schemes of those tables and figures
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from stochmotion.methods import schemes_resolver
 from stochmotion.project import default_cache_dir
 
 
@@ -50,6 +52,7 @@ RESOLVERS = {
     "stochmotion_on_rank_zero": on_rank_zero,
     "stochmotion_log_file": log_file,
     "stochmotion_cache_dir": default_cache_dir,
+    "stochmotion_schemes": schemes_resolver,
 }
 
 

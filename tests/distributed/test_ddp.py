@@ -22,6 +22,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from stochmotion import methods
 from stochmotion.data.datamodule import RandomWindowSampler
 from stochmotion.training.run import train
 
@@ -300,7 +301,7 @@ def test_lightning_launcher_on_another_node_needs_the_run_directory_named(tmp_pa
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").rglob("config.yaml"))
 
 
-@pytest.mark.parametrize("scheme", ["mixmatch", "yan", "walker", "barsoum", "none"])
+@pytest.mark.parametrize("scheme", methods.schemes(conf=ROOT / "conf"))
 @pytest.mark.parametrize("p_tf", [0.0, 1.0])
 def test_every_parameter_takes_part_in_a_training_step_as_ddp_requires(scheme, p_tf):
     """DDP (without find_unused_parameters) fails at the second step if a parameter gets no gradient."""

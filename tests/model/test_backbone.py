@@ -1,24 +1,25 @@
 """The shared backbone (SPEC 3.1) on random unit quaternions, every scheme."""
 
+from pathlib import Path
+
 import pytest
 import torch
+from omegaconf import OmegaConf
 
+from stochmotion import methods
 from stochmotion.geometry import quat_normalize
 from stochmotion.model import Backbone
 
-SCHEMES = {
-    "mixmatch": "stochmotion.mixmatch.MixAndMatch",
-    "yan": "stochmotion.baselines.yan.Concatenation",
-    "walker": "stochmotion.baselines.walker.PoseConditionedNoise",
-    "barsoum": "stochmotion.baselines.barsoum.AdditiveNoise",
-    "none": "stochmotion.baselines.deterministic.Deterministic",
-}
+CONF = Path(__file__).resolve().parents[2] / "conf"
+SCHEMES = methods.schemes(conf=CONF)  # every conf/conditioning/*.yaml
 B, t, T, J, H = 3, 5, 7, 32, 16
 
 
 def make(name: str) -> Backbone:
+    """The scheme as conf/conditioning/<name>.yaml builds it, `report:` block included."""
     torch.manual_seed(0)
-    return Backbone({"_target_": SCHEMES[name]}, skeleton="h36m", n_predicted=T, hidden_size=H)
+    config = OmegaConf.to_container(OmegaConf.load(CONF / "conditioning" / f"{name}.yaml"))
+    return Backbone(config, skeleton="h36m", n_predicted=T, hidden_size=H)
 
 
 def poses(frames: int) -> torch.Tensor:

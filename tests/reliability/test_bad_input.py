@@ -18,11 +18,12 @@ from faults import foreign_checkpoint, truncate
 from harness import compose_train, in_process, run_all, tail, tiny_run, train_args, tree
 from omegaconf import OmegaConf
 
+from stochmotion import methods
 from stochmotion.data.readers import DataFormatError
 from stochmotion.data.sources import DataSourceError
 from stochmotion.training.run import run_status, train
 
-SCHEMES = ("barsoum", "mixmatch", "none", "walker", "yan")
+SCHEMES = methods.schemes(conf=Path(__file__).resolve().parents[2] / "conf")  # conf/conditioning/*.yaml
 BAD_FILE = "S6/eating_2.txt"
 
 

@@ -53,6 +53,7 @@ from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.evaluators.windows import evaluation_sequences, quality_split
 from stochmotion.files import atomic_path, write_text_atomically
 from stochmotion.geometry import quat_to_release
+from stochmotion.methods import strip_report
 from stochmotion.skeleton import H36M_POSITION_JOINTS, Skeleton, in_frame_chunks
 
 log = logging.getLogger(__name__)
@@ -422,7 +423,7 @@ def evaluate(cfg: DictConfig) -> dict:
         output_dir = Path(HydraConfig.get().runtime.output_dir) if HydraConfig.initialized() else Path.cwd()
         refuse_overwrite(output_dir, cfg.get("overwrite", False))
         datamodule = instantiate(cfg.data, _convert_="all")
-        method = BaselineMethod(instantiate(cfg.baseline))
+        method = BaselineMethod(instantiate(strip_report(cfg.baseline)))
         generators, kl_train_final, provenance = [(method.name, method)], None, {}
     else:
         raise ValueError("evaluate.py needs a method: run_dir=RUN (a training run) or baseline=zero_velocity")

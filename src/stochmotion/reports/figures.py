@@ -5,9 +5,12 @@
 - `samples_gif`: the K samples of one condition (up to `max_panels`) beside the ground truth,
   animated over the observed and predicted frames.
 - `fig5_latent_diversity`: latent diversity over training iterations, mean +- std over the
-  conditions, for Yan, Barsoum and Mix-and-Match (Fig. 5).
+  conditions (Fig. 5).
 - `fig6_diversity_quality`: diversity over training, quality over training, and quality against
   diversity (Fig. 6).
+
+The methods a figure draws by default, their labels and colours are those of conf/
+(`report:` in conf/conditioning/*.yaml, read by stochmotion.methods).
 
 Skeletons are drawn from positions in metres (y up, the person facing +z) in a three-quarter
 view; bones left of the body's midline are blue, right red, central grey. With several seeds,
@@ -29,20 +32,15 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from stochmotion import methods
 from stochmotion.skeleton import skeleton_for
 
 VIEW_DEGREES = 35.0  # rotation about the vertical axis: a three-quarter view
 SIDE_COLOURS = {-1: "#c0392b", 0: "#555555", 1: "#2c6fbb"}
-METHOD_LABELS = {
-    "yan": "Yan et al. (concatenation)", "walker": "Walker et al. (per-step noise)",
-    "barsoum": "Barsoum et al. (additive noise)", "mixmatch": "Mix-and-Match",
-    "none": "Deterministic GRU", "zero_velocity": "Zero-velocity", "real_motion": "Real motion",
-}  # fmt: skip
-METHOD_COLOURS = {"yan": "#1f77b4", "walker": "#2ca02c", "barsoum": "#ff7f0e", "mixmatch": "#d62728", "none": "#7f7f7f"}
 
 
 def label(method: str) -> str:
-    return METHOD_LABELS.get(method, method)
+    return methods.label(method)
 
 
 def save(fig: Figure, path: Path, dpi: int = 110) -> Path:
@@ -253,23 +251,30 @@ def note(ax, lines: Sequence[str]) -> None:
                 fontsize=7, color="#a00000")  # fmt: skip
 
 
-def fig5_latent_diversity(curves: Sequence[Curve], out: Path, methods: Sequence[str] = ("yan", "barsoum", "mixmatch")) -> tuple[Path, list[str]]:
-    """Latent diversity, mean +- std over conditions, over training iterations (Fig. 5)."""
+def fig5_latent_diversity(curves: Sequence[Curve], out: Path, shown: Sequence[str] | None = None) -> tuple[Path, list[str], list[str]]:
+    """Latent diversity, mean +- std over conditions, over training iterations (Fig. 5).
+
+    `shown`: the methods to draw (default: those of conf/ with fig5). Returns the figure's path,
+    the problems met and the methods drawn.
+    """
+    shown = methods.drawn_in("fig5") if shown is None else shown
     problems: list[str] = []
+    drawn: list[str] = []
     datasets = datasets_of(curves)
     if not datasets:
         reason = "no run has a curves.csv (train with 'callbacks=[default,training_curves]' or run python -m stochmotion.evaluation.curves RUN)"
-        return placeholder(out, "Fig. 5: latent diversity over training", [reason]), [reason]
+        return placeholder(out, "Fig. 5: latent diversity over training", [reason]), [reason], []
     fig = Figure(figsize=(5.5 * len(datasets), 3.8))
     for i, dataset in enumerate(datasets):
         ax = fig.add_subplot(1, len(datasets), i + 1)
         grouped, missing = by_method(curves, dataset), []
-        for method in methods:
+        for method in shown:
             table = mean_over_seeds(grouped.get(method, []), "latent_diversity_mean", "latent_diversity_std")
             if table.empty:
                 missing.append(f"{method}: no curves on {dataset}")
                 continue
-            colour = METHOD_COLOURS.get(method)
+            drawn.append(method)
+            colour = methods.colour(method)
             ax.plot(table["step"], table["latent_diversity_mean"], color=colour, label=label(method), marker=".")
             ax.fill_between(table["step"], table["latent_diversity_mean"] - table["latent_diversity_std"],
                             table["latent_diversity_mean"] + table["latent_diversity_std"], color=colour, alpha=0.2)  # fmt: skip
@@ -280,29 +285,35 @@ def fig5_latent_diversity(curves: Sequence[Curve], out: Path, methods: Sequence[
         ax.set_ylabel("latent diversity")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    return save(fig, out), problems
+    return save(fig, out), problems, list(dict.fromkeys(drawn))
 
 
-def fig6_diversity_quality(curves: Sequence[Curve], out: Path, methods: Sequence[str] = ("yan", "walker", "barsoum", "mixmatch")) -> tuple[Path, list[str]]:
-    """Diversity over training, quality over training, quality against diversity (Fig. 6)."""
+def fig6_diversity_quality(curves: Sequence[Curve], out: Path, shown: Sequence[str] | None = None) -> tuple[Path, list[str], list[str]]:
+    """Diversity over training, quality over training, quality against diversity (Fig. 6).
+
+    `shown`: the methods to draw (default: those of conf/ with fig6); returns as Fig. 5 does.
+    """
+    shown = methods.drawn_in("fig6") if shown is None else shown
     problems: list[str] = []
+    drawn: list[str] = []
     datasets = datasets_of(curves)
     if not datasets:
         reason = "no run has a curves.csv (train with 'callbacks=[default,training_curves]' or run python -m stochmotion.evaluation.curves RUN)"
-        return placeholder(out, "Fig. 6: diversity and quality over training", [reason]), [reason]
+        return placeholder(out, "Fig. 6: diversity and quality over training", [reason]), [reason], []
     fig = Figure(figsize=(14, 3.8 * len(datasets)))
     for i, dataset in enumerate(datasets):
         axes = [fig.add_subplot(len(datasets), 3, 3 * i + j + 1) for j in range(3)]
         grouped = by_method(curves, dataset)
         missing = {0: [], 1: [], 2: []}
-        for method in methods:
-            colour, name = METHOD_COLOURS.get(method), label(method)
+        for method in shown:
+            colour, name = methods.colour(method), label(method)
             diversity = mean_over_seeds(grouped.get(method, []), "diversity")
             quality = mean_over_seeds(grouped.get(method, []), "quality")
             if diversity.empty:
                 missing[0].append(f"{method}: no curves on {dataset}")
                 missing[1].append(f"{method}: no curves on {dataset}")
                 continue
+            drawn.append(method)
             axes[0].plot(diversity["step"], diversity["diversity"], color=colour, label=name, marker=".")
             if quality.empty:
                 missing[1].append(f"{method}: no quality measured (python -m stochmotion.evaluation.curves --quality RUN)")
@@ -322,4 +333,4 @@ def fig6_diversity_quality(curves: Sequence[Curve], out: Path, methods: Sequence
                 ax.legend(fontsize=7)
         problems += [f"fig6: {m}" for m in dict.fromkeys(missing[0] + missing[1])]
     fig.subplots_adjust(wspace=0.3, hspace=0.35)
-    return save(fig, out), problems
+    return save(fig, out), problems, list(dict.fromkeys(drawn))

@@ -52,11 +52,11 @@ from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from stochmotion import methods as registry
 from stochmotion.files import shown, shown_in
 from stochmotion.project import project_root
 from stochmotion.reports.sweeps import (
     SCALES,
-    STOCHASTIC,
     Scale,
     baseline_command,
     evaluate_command,
@@ -66,8 +66,17 @@ from stochmotion.reports.sweeps import (
 )
 
 DATASETS = ("h36m", "cmu")
-METHODS = (*STOCHASTIC, "none")
-BASELINES = ("zero_velocity", "real_motion")  # conf/baseline/*.yaml
+TABLES, CURVE_FIGURES = ("table1", "table2", "table3"), ("fig5", "fig6")
+
+
+def trained_methods() -> tuple[str, ...]:
+    """The schemes of conf/conditioning that a table shows (stochmotion.methods)."""
+    return registry.schemes(TABLES)
+
+
+def baselines() -> tuple[str, ...]:
+    """The baselines of conf/baseline, each evaluated once per dataset."""
+    return registry.baselines()
 LOG_FILE = "reproduction_log.jsonl"
 
 
@@ -158,7 +167,7 @@ class Reproduction:
         self.step("baseline", dataset, baseline, baseline_command(baseline, dataset, out, self.scale, overrides))
 
     def wants_curves(self, dataset: str, method: str) -> bool:
-        return self.curves and method in STOCHASTIC and dataset in self.curves_on
+        return self.curves and method in registry.schemes(CURVE_FIGURES) and dataset in self.curves_on
 
     def settings(self) -> tuple[str | None, ...]:
         """The experiments trained side by side (None: the scale's own, in the flat layout)."""
@@ -224,7 +233,7 @@ class Reproduction:
             self.quality_curves(dataset, method, setting)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
-        for baseline in BASELINES:
+        for baseline in baselines():
             self.baseline(dataset, baseline)
         runs = [(setting, method) for setting in self.settings() for method in methods]
         if self.jobs == 1:
@@ -343,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.reproduce", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scale", default=os.environ.get("STOCHMOTION_REPRODUCE_SCALE", "cpu_small"), choices=sorted(SCALES))
     parser.add_argument("--dataset", default="all", choices=("all", *DATASETS))
-    parser.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated subset of {','.join(METHODS)}")
+    known = trained_methods()
+    parser.add_argument("--methods", default=",".join(known), help=f"comma-separated subset of {','.join(known)} (conf/conditioning)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", help="where the runs go (default runs/SCALE)")
     parser.add_argument("--out", help="where tables, figures and the record go (default reports/SCALE)")
@@ -360,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
     args = parser.parse_args(argv)  # fmt: skip
     methods = tuple(m for m in args.methods.split(",") if m)
-    unknown = sorted(set(methods) - set(METHODS))
+    unknown = sorted(set(methods) - set(known))
     sources = dict(s.split("=", 1) for s in args.source if "=" in s)
     if unknown or len(sources) != len(args.source):
         print(f"error: unknown methods {unknown} or a --source without DATASET=PATH", file=sys.stderr)

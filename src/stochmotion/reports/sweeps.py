@@ -7,9 +7,9 @@
 
 A sweep file (`sweeps/<name>.yaml`) is a `# @package _global_` config that train.py loads as
 `+sweeps=<name>` once `hydra.searchpath` includes the repository root: its
-`hydra.sweeper.params` are the axes (data x conditioning x seed) and its `sweep:` block says
-which baselines the driver evaluates and whether it measures the Quality of every periodic
-checkpoint. The scale is the experiment (`experiment=cpu_small` or `experiment=paper`).
+`hydra.sweeper.params` are the axes (data x conditioning x seed) and its `sweep:` block names
+the tables and figures it is for and whether the driver measures the Quality of every periodic
+checkpoint. The conditioning axis and the baselines come from conf/ (stochmotion.methods). The scale is the experiment (`experiment=cpu_small` or `experiment=paper`).
 
 The driver runs, in order, each step being a plain command it prints first:
 
@@ -43,9 +43,9 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from stochmotion import methods as registry
+from stochmotion import resolvers  # noqa: F401  (the sweep files' `stochmotion_schemes` resolver)
 from stochmotion.project import project_root
-
-STOCHASTIC = ("yan", "walker", "barsoum", "mixmatch")
 
 
 @dataclass(frozen=True)
@@ -104,9 +104,10 @@ class Sweep:
     datasets: tuple[str, ...]
     methods: tuple[str, ...]
     seeds: str
-    baselines: tuple[str, ...] = ()
+    baselines: tuple[str, ...] = ()  # conf/baseline's methods of its tables, evaluated, not trained
     quality_curves: bool = False
     tables: tuple[str, ...] = field(default_factory=tuple)
+    figures: tuple[str, ...] = field(default_factory=tuple)
 
 
 def sweeps_dir() -> Path:
@@ -118,21 +119,27 @@ def available_sweeps() -> list[str]:
 
 
 def load_sweep(name: str) -> Sweep:
-    """sweeps/<name>.yaml read as plain YAML (its Hydra defaults list is not needed here)."""
+    """sweeps/<name>.yaml read as YAML (its Hydra defaults list is not needed here).
+
+    Its axes are resolved as Hydra resolves them (the conditioning axis through the
+    `stochmotion_schemes` resolver, from conf/); its baselines are those of its tables.
+    """
     path = sweeps_dir() / f"{name}.yaml"
     if not path.is_file():
         raise ValueError(f"no sweep {name!r}: expected {path}; available: {', '.join(available_sweeps())}")
-    conf = OmegaConf.to_container(OmegaConf.load(path))
-    params = conf.get("hydra", {}).get("sweeper", {}).get("params", {})
-    info = conf.get("sweep", {})
+    conf = OmegaConf.load(path)
+    info = OmegaConf.to_container(conf.get("sweep") or OmegaConf.create(), resolve=True)
+    node = OmegaConf.select(conf, "hydra.sweeper.params")
+    params = OmegaConf.to_container(node, resolve=True) if node is not None else {}
     missing = [key for key in ("data", "conditioning") if key not in params]
     if missing:
         raise ValueError(f"{path}: hydra.sweeper.params lacks {missing}")
     split = lambda value: tuple(str(value).split(","))  # noqa: E731
+    tables, figures = tuple(info.get("tables") or ()), tuple(info.get("figures") or ())
     return Sweep(
         name=name, path=path, datasets=split(params["data"]), methods=split(params["conditioning"]),
-        seeds=str(params.get("seed", "0")), baselines=tuple(info.get("baselines") or ()),
-        quality_curves=bool(info.get("quality_curves", False)), tables=tuple(info.get("tables") or ()),
+        seeds=str(params.get("seed", "0")), baselines=registry.baselines(tables),
+        quality_curves=bool(info.get("quality_curves", False)), tables=tables, figures=figures,
     )  # fmt: skip
 
 
@@ -239,6 +246,8 @@ def drive(sweep: Sweep, scale: Scale, runs: Path, out: Path, seeds: str | None =
     stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
     sweep_dir = (runs / sweep.name / stamp).resolve()
     seeds = seeds or scale.seeds
+    print(f"# {sweep.name} ({sweep.path.name}): data {','.join(sweep.datasets)} x conditioning "
+          f"{','.join(sweep.methods)} x seed {seeds}; baselines: {','.join(sweep.baselines) or 'none'}", flush=True)  # fmt: skip
     results = [run(train_command(sweep, scale, seeds, sweep_dir, launcher, jobs, overrides), thread_env(jobs), dry_run)]
     if results[0].returncode != 0:
         print(f"warning: some training jobs failed (exit {results[0].returncode}); continuing with the others", file=sys.stderr)

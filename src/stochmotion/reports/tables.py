@@ -42,13 +42,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from stochmotion import methods
 from stochmotion.files import shown
-from stochmotion.project import default_literature
+from stochmotion.project import ProjectRootError, default_literature
 from stochmotion.reports.discovery import Result, collect
 
 HORIZONS_MS = ("80", "160", "320", "400", "560", "1000")
 STANDARD_ACTIONS = ("walking", "eating", "smoking", "discussion")
-STOCHASTIC = ("yan", "walker", "barsoum", "mixmatch")
 DATASET_LABELS = {"h36m": "Human3.6M", "cmu": "CMU Mocap", "synthetic": "synthetic"}
 LITERATURE_COLUMNS = ("table", "dataset", "method", "action", "metric", "value", "citation", "source_table", "note")
 FIGURE_FILES = ("fig4_samples.png", "samples.gif", "fig5_latent_diversity.png", "fig6_diversity_quality.png")
@@ -57,9 +57,7 @@ OUTPUT_FILES = (*(f"table{i}.{ext}" for i in (1, 2, 3) for ext in ("md", "tex", 
 
 
 def method_label(method: str) -> str:
-    from stochmotion.reports.figures import label
-
-    return label(method)
+    return methods.label(method)
 
 
 # ------------------------------------------------------------------------------ cells
@@ -191,8 +189,8 @@ def table1_spec() -> TableSpec:
         "(reconstruction + KL, lower is better) with its KL, and the training KL at the end of training (Tr KL); "
         "SPEC 5. Reference rows, computed by the same code: real test motion offered as a method's samples "
         "(`baseline=real_motion`; its Quality must be about 0.5) and the zero-velocity baseline.",
-        STOCHASTIC, tuple(Group(d, DATASET_LABELS[d], d, columns) for d in ("h36m", "cmu")),
-        references=("real_motion", "zero_velocity"),
+        methods.rows_of("table1"), tuple(Group(d, DATASET_LABELS[d], d, columns) for d in ("h36m", "cmu")),
+        references=methods.references_of("table1"),
     )  # fmt: skip
 
 
@@ -205,7 +203,7 @@ def table2_spec(actions: Sequence[str], horizons: Sequence[str]) -> TableSpec:
         "table2", "Table 2: best-of-K Euler-angle error of the stochastic schemes on Human3.6M",
         "S-MSE (SPEC 5): per standard window (SPEC 4.1) the sample of lowest mean error over the 25 evaluated "
         "frames, out of K = euler_k samples; Euler-angle error (radians) at each horizon (ms), mean over 8 windows.",
-        STOCHASTIC, euler_groups(actions, horizons),
+        methods.rows_of("table2"), euler_groups(actions, horizons),
     )  # fmt: skip
 
 
@@ -215,7 +213,7 @@ def table3_spec(actions: Sequence[str], horizons: Sequence[str]) -> TableSpec:
         "Computed rows: the zero-velocity baseline, the deterministic GRU (conditioning=none) and Mix-and-Match "
         "(best of K = euler_k samples). Reported rows: numbers published by others, read from the literature CSV, "
         "with their citations; they come from other code and training budgets.",
-        ("zero_velocity", "none", "mixmatch"), euler_groups(actions, horizons),
+        methods.rows_of("table3"), euler_groups(actions, horizons),
     )  # fmt: skip
 
 
@@ -511,11 +509,13 @@ def write_euler_table(table: pd.DataFrame, without_numbers: Sequence[Result], ou
 
 
 def pick_samples(results: Sequence[Result], path: Path | None) -> Result | None:
-    """The result Fig. 4 and the GIF show: `path` if given, else Mix-and-Match on Human3.6M (lowest seed)."""
+    """The result Fig. 4 and the GIF show: `path` if given, else a method of conf/ with fig4
+    (Mix-and-Match) on Human3.6M, lowest seed; failing that, another trained scheme."""
     with_samples = [r for r in results if r.samples is not None]
     if path is not None:
         return next((r for r in with_samples if r.path.resolve() == path.resolve()), None)
-    preference = lambda r: (r.method != "mixmatch", r.dataset != "h36m", r.method not in STOCHASTIC, r.setting, r.seed or 0)  # noqa: E731
+    featured, trained = methods.drawn_in("fig4"), methods.schemes()
+    preference = lambda r: (r.method not in featured, r.dataset != "h36m", r.method not in trained, r.setting, r.seed or 0)  # noqa: E731
     return min(with_samples, key=preference, default=None)
 
 
@@ -541,8 +541,10 @@ def draw_figures(results: Sequence[Result], out: Path, samples_run: Path | None,
     curves = [F.Curve(r.method, r.dataset, r.seed, r.curves) for r in results
               if r.curves is not None and r.status in ("ok", "not evaluated")]  # fmt: skip
     for draw, name in ((F.fig5_latent_diversity, "fig5_latent_diversity.png"), (F.fig6_diversity_quality, "fig6_diversity_quality.png")):
-        path, missing = draw(curves, out / name)
+        path, missing, drawn = draw(curves, out / name)
         paths.append(path)
+        if drawn:
+            problems.append(f"{name.split('_')[0]} draws {', '.join(method_label(m) for m in drawn)}")
         problems += missing
     if chosen is not None:
         problems.insert(0, f"fig4 and samples.gif show `{shown(chosen.path)}` ({chosen.method} on {chosen.dataset})")
@@ -595,6 +597,11 @@ def main(argv: list[str] | None = None) -> int:
     runs, out = Path(args.runs), Path(args.out)
     if not runs.is_dir():
         print(f"error: runs folder {runs} does not exist; train and evaluate first, or pass RUNS=dir", file=sys.stderr)
+        return 1
+    try:  # the methods of each table come from the checkout's conf/ (stochmotion.methods)
+        methods.registry()
+    except (ProjectRootError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
         return 1
     existing = [name for name in OUTPUT_FILES if (out / name).exists()]
     if existing and not args.force:
