@@ -24,7 +24,7 @@ REPRODUCE_SCALE ?= cpu_small
 # reproduce-cpu covers both datasets unless DATASET is given on the command line or environment.
 REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
-.PHONY: install train test data tables bench gpu-wheelhouse lint clean
+.PHONY: install train test data tables bench gpu-wheelhouse lint format clean
 .PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
 
 install: $(STAMP)
@@ -81,8 +81,17 @@ gpu-wheelhouse: $(STAMP)
 		--platform manylinux2014_x86_64 -d wheelhouse hydra-core==1.3.8 omegaconf==2.3.1 roma==1.8.0
 	$(PY) -m pip wheel --no-deps -w wheelhouse antlr4-python3-runtime==4.9.3
 
+# make lint: what CI checks besides the tests (and .pre-commit-config.yaml's hooks): the format,
+# ruff's rules and mypy's types. make format rewrites what the first two can fix.
+LINT_PATHS := src baselines metrics tests bench train.py evaluate.py
 lint: $(STAMP)
-	$(PY) -m ruff check src baselines metrics tests bench train.py evaluate.py
+	$(PY) -m ruff format --check $(LINT_PATHS)
+	$(PY) -m ruff check $(LINT_PATHS)
+	$(PY) -m mypy
+
+format: $(STAMP)
+	$(PY) -m ruff format $(LINT_PATHS)
+	$(PY) -m ruff check --fix $(LINT_PATHS)
 
 clean:
 	rm -rf $(CACHE) .pytest_cache

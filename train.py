@@ -3,8 +3,9 @@
 The work is done by `stochmotion.training.run.train`; this file only composes the
 config (conf/train.yaml) with Hydra and reports failures: a bad input or a
 numerical fault (`stochmotion.errors`) is one `error: ...` line and exit status 1 (the
-traceback is in RUN_DIR/failure.json), anything else keeps its traceback; in a sweep (`-m`) a failed job is logged and the sweep
-goes on, and ends with status 1 naming the failed jobs (docs/reliability.md).
+traceback is in RUN_DIR/failure.json), anything else keeps its traceback; in a sweep (`-m`) a
+failed job is logged and the sweep goes on, and ends with status 1 naming the failed jobs
+(docs/reliability.md).
 """
 
 import logging

@@ -59,6 +59,7 @@ class RealMotion:
 
     def _window(self, row: int, t: int) -> tuple[int, int, torch.Tensor] | None:
         """(sequence, future start, the t frames before it) for a last observed frame at `row`."""
+        assert self._sequences is not None, "_index runs first (futures)"
         s, last = self._where[row]
         start = last + 1
         return (s, start, self._sequences[s][start - t : start]) if start >= t else None
@@ -79,13 +80,16 @@ class RealMotion:
                 if distance <= TOLERANCE and (best is None or distance < best[0]):
                     best = (distance, *window[:2])
         if best is None:
-            raise ValueError("real_motion: a condition is not a window of the test sequences (its observed frames occur nowhere)")
+            raise ValueError(
+                "real_motion: a condition is not a window of the test sequences (its observed frames occur nowhere)"
+            )
         return best[1:]
 
     def futures(self, observed: torch.Tensor, n_predicted: int) -> torch.Tensor:
         """(B, t, J, 4) conditions -> (B, T, J, 4) their true futures, in the sign of each observed[-1]."""
         if self._sequences is None:
             self._index()
+        assert self._sequences is not None
         futures = []
         for condition in observed.detach().cpu().float():
             s, start = self._find(condition)

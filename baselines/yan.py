@@ -19,7 +19,9 @@ class Concatenation(MixAndMatch):
 
     samples_index_sets = False
 
-    def draw_indices(self, n_sets: int | None = None, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+    def draw_indices(
+        self, n_sets: int | None = None, generator: torch.Generator | None = None
+    ) -> tuple[Tensor, Tensor]:
         """I0 every time: nothing is drawn."""
         return self.canonical_indices(n_sets)
 

@@ -22,6 +22,8 @@ figures can be re-measured.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 import torch
 from run import (  # bench/run.py (bench/ is on the path)
@@ -67,11 +69,17 @@ def profile(model, batch: dict, repeats: int) -> dict:
         if repeat < 2:
             parts.clear()
     encoders = [a + b for a, b in zip(parts.pop("encoders"), parts.pop("encoders_future"))]
-    result = {"encoders_forward": encoders, **{f"{k}_forward" if k in ("posterior", "decoder", "losses") else k: v for k, v in parts.items()}}
+    result = {
+        "encoders_forward": encoders,
+        **{f"{k}_forward" if k in ("posterior", "decoder", "losses") else k: v for k, v in parts.items()},
+    }
     medians = {k: summary(v)["median"] for k, v in result.items()}
     total = sum(medians.values())
-    return {"milliseconds": {k: round(v, 2) for k, v in medians.items()}, "total_milliseconds": round(total, 2),
-            "share": {k: round(v / total, 3) for k, v in medians.items()}}  # fmt: skip
+    return {
+        "milliseconds": {k: round(v, 2) for k, v in medians.items()},
+        "total_milliseconds": round(total, 2),
+        "share": {k: round(v / total, 3) for k, v in medians.items()},
+    }
 
 
 def whole_decoder_graph(batch: dict, iterations: int, repeats: int) -> dict:
@@ -102,16 +110,20 @@ def whole_decoder_graph(batch: dict, iterations: int, repeats: int) -> dict:
     compile_seconds = time.perf_counter() - start
     chunked = plain_step_function(build_model(128, compiled=True), p_tf=0.5)
     chunked(batch)
-    rates, chunked_rates = [], []
+    rates: list[float] = []
+    chunked_rates: list[float] = []
     for _ in range(repeats):
         for function, out in ((step, rates), (lambda: chunked(batch), chunked_rates)):
             start = time.perf_counter()
             for _ in range(iterations):
                 function()
             out.append(iterations / (time.perf_counter() - start))
-    return {"first_step_seconds": compile_seconds, "iterations_per_second": summary(rates),
-            "iterations_per_second_chunked": summary(chunked_rates),
-            "ratio_to_chunked": summary([a / b for a, b in zip(rates, chunked_rates)])}  # fmt: skip
+    return {
+        "first_step_seconds": compile_seconds,
+        "iterations_per_second": summary(rates),
+        "iterations_per_second_chunked": summary(chunked_rates),
+        "ratio_to_chunked": summary([a / b for a, b in zip(rates, chunked_rates)]),
+    }
 
 
 def fk_batched_matmul(repeats: int) -> dict:
@@ -126,10 +138,13 @@ def fk_batched_matmul(repeats: int) -> dict:
     future = quat_normalize(torch.randn(64, 60, 32, 4, generator=generator))
     result = {}
     kept = (skeleton_module._vecmat_sum, skeleton_module._matmat_sum)
+    products: tuple[Callable[..., torch.Tensor], Callable[..., torch.Tensor]]
     for name, products in (("broadcast_sums", kept), ("batched_matmul", (torch.matmul, torch.matmul))):
         skeleton_module._vecmat_sum, skeleton_module._matmat_sum = products
         try:
-            losses = torch.compile(lambda p, f: sum(v.mean() for v in model.sequence_losses(p, f).values()), fullgraph=True, dynamic=False)
+            losses = torch.compile(
+                lambda p, f: sum(v.mean() for v in model.sequence_losses(p, f).values()), fullgraph=True, dynamic=False
+            )
             torch._dynamo.reset()
 
             def run(losses=losses):
@@ -172,8 +187,9 @@ def gru_encoder_hoisted(repeats: int, chunk: int = 10) -> dict:
         return gru(x)[1][-1]
 
     difference = float((written_out() - native()).abs().max())
-    result = {}
+    result: dict[str, Any] = {}
     for name, function in (("nn_gru", native), ("written_out_compiled", written_out)):
+
         def run(function=function):
             gru.zero_grad(set_to_none=True)
             function().square().sum().backward()

@@ -19,6 +19,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -61,7 +62,11 @@ def run_variant(name: str, hidden: int, device: torch.device, iterations: int, w
         step(batch)
     synchronize(device)
     done = time.perf_counter()
-    return {"iterations_per_second": iterations / (done - warm), "warmup_seconds": warm - started, "iterations": iterations}
+    return {
+        "iterations_per_second": iterations / (done - warm),
+        "warmup_seconds": warm - started,
+        "iterations": iterations,
+    }
 
 
 def main() -> int:
@@ -77,7 +82,7 @@ def main() -> int:
     if device.type == "cuda" and not torch.cuda.is_available():
         print("error: no CUDA device; run this on a GPU machine (or --device cpu for a dry run)", file=sys.stderr)
         return 1
-    result = {
+    result: dict[str, Any] = {
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "machine": machine(),
         "git_commit": git_commit(),

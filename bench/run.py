@@ -51,6 +51,7 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -65,7 +66,9 @@ def machine() -> dict:
     model = platform.processor() or platform.machine()
     cpuinfo = Path("/proc/cpuinfo")
     if cpuinfo.exists():
-        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if line.startswith("model name")]
+        names = [
+            line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if line.startswith("model name")
+        ]
         model = names[0] if names else model
     flags = set()
     if cpuinfo.exists():
@@ -84,7 +87,9 @@ def machine() -> dict:
 
 def git_commit() -> str:
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
         # The benchmark's own output is not a change to what it measures.
         status = ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reports/bench.json"]
         dirty = subprocess.run(status, cwd=ROOT, capture_output=True, text=True).stdout.strip()
@@ -170,9 +175,25 @@ def bench_eval(args) -> dict:
     run = Path(args.cpu_small_run) if args.cpu_small_run else scratch / "cpu_small"
     if not args.cpu_small_run:
         print("[bench] training a cpu_small run first (about 10 minutes)", flush=True)
-        run_command([sys.executable, "train.py", "experiment=cpu_small", f"data.source={archive}",
-                     f"data.cache_dir={cache}", f"hydra.run.dir={run}", "trainer.enable_progress_bar=false"])  # fmt: skip
-    command = [sys.executable, "evaluate.py", f"run_dir={run}", f"data_source={archive}", f"paths.cache_dir={cache}", "overwrite=true"]
+        run_command(
+            [
+                sys.executable,
+                "train.py",
+                "experiment=cpu_small",
+                f"data.source={archive}",
+                f"data.cache_dir={cache}",
+                f"hydra.run.dir={run}",
+                "trainer.enable_progress_bar=false",
+            ]
+        )
+    command = [
+        sys.executable,
+        "evaluate.py",
+        f"run_dir={run}",
+        f"data_source={archive}",
+        f"paths.cache_dir={cache}",
+        "overwrite=true",
+    ]
     try:
         cold = timed(lambda: run_command(command), 1)
         warm = timed(lambda: run_command(command), args.eval_repeats)
@@ -192,8 +213,15 @@ def build_model(hidden_size: int, compiled: bool = False):
     from stochmotion.model import Backbone
 
     conditioning = {"_target_": "stochmotion.mixmatch.MixAndMatch", "alpha": 0.5}
-    return Backbone(conditioning=conditioning, skeleton="h36m", n_predicted=60, hidden_size=hidden_size, compile=compiled,
-                    kl_annealing={"steepness": 0.01, "midpoint": 100}, curriculum={"start_step": 0, "end_step": 100})  # fmt: skip
+    return Backbone(
+        conditioning=conditioning,
+        skeleton="h36m",
+        n_predicted=60,
+        hidden_size=hidden_size,
+        compile=compiled,
+        kl_annealing={"steepness": 0.01, "midpoint": 100},
+        curriculum={"start_step": 0, "end_step": 100},
+    )
 
 
 def random_batch(batch: int, t: int = 16, horizon: int = 60, joints: int = 32, seed: int = 0) -> dict:
@@ -210,10 +238,13 @@ def analytic_flops(hidden: int, batch: int = 64, t: int = 16, horizon: int = 60,
     n = math.ceil(0.5 * hidden)
     linear = lambda i, o: 2 * batch * i * o  # noqa: E731
     latent = hidden - n
-    conditioning = (linear(hidden, hidden) + linear(hidden, 2 * latent)  # VAE encoder
-                    + linear(latent, hidden)  # g, the latent map (position placement)
-                    + 3 * linear(hidden, hidden)  # ResBlock2, L -> L
-                    + linear(hidden, hidden))  # VAE decoder  # fmt: skip
+    conditioning = (
+        linear(hidden, hidden)
+        + linear(hidden, 2 * latent)  # VAE encoder
+        + linear(latent, hidden)  # g, the latent map (position placement)
+        + 3 * linear(hidden, hidden)  # ResBlock2, L -> L
+        + linear(hidden, hidden)
+    )  # VAE decoder
     forward = gru(t, pose) + gru(horizon, pose) + conditioning + gru(horizon, pose) + horizon * linear(hidden, pose)
     return 3.0 * forward
 
@@ -229,7 +260,9 @@ def matmul_flops_per_second(size: int = 2048, repeats: int = 5, dtype: torch.dty
     return out
 
 
-def plain_step_function(model, clip: float = 5.0, p_tf: float | None = None, bf16: bool = False, device_type: str = "cpu"):
+def plain_step_function(
+    model, clip: float = 5.0, p_tf: float | None = None, bf16: bool = False, device_type: str = "cpu"
+):
     """One iteration of the training step's arithmetic, without Lightning.
 
     p_tf: the teacher-forcing probability (default the schedule's first, 1); bf16: the
@@ -293,10 +326,18 @@ def lightning_seconds(model, batch: dict, iterations: int, log_dir: Path) -> flo
             timer["end"] = time.perf_counter()
 
     trainer = L.Trainer(
-        max_steps=iterations + 1, accelerator="cpu", devices=1, gradient_clip_val=5.0, log_every_n_steps=10,
-        logger=ResumableCSVLogger(save_dir=str(log_dir), name="csv", version=""), enable_checkpointing=False,
-        enable_progress_bar=False, enable_model_summary=False, limit_val_batches=0, callbacks=[Clock()],
-    )  # fmt: skip
+        max_steps=iterations + 1,
+        accelerator="cpu",
+        devices=1,
+        gradient_clip_val=5.0,
+        log_every_n_steps=10,
+        logger=ResumableCSVLogger(save_dir=str(log_dir), name="csv", version=""),
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+        callbacks=[Clock()],
+    )
     trainer.fit(model, train_dataloaders=loader)
     return timer["end"] - timer["start"]
 
@@ -315,7 +356,8 @@ def first_step_seconds(step, batch: dict) -> float:
 def bench_train(args) -> dict:
     """Iterations/s of every configuration and variant on one batch, side by side in each repetition."""
     batch = random_batch(64)
-    result, peaks = {}, {"fp32": [], "bf16": []}
+    result: dict[str, Any] = {}
+    peaks: dict[str, list[float]] = {"fp32": [], "bf16": []}
     iterations = {"cpu_small": args.small_iterations, "h256": args.small_iterations, "paper": args.paper_iterations}
     for name, hidden in CONFIGS:
         if name not in args.configs:
@@ -328,9 +370,11 @@ def bench_train(args) -> dict:
             if compiled:
                 compile_seconds[f"{variant}_first_step"] = first
         torch.manual_seed(0)  # a twin of the compiled model: its graphs come from the cache the first filled
-        compile_seconds["compiled_first_step_cached"] = first_step_seconds(plain_step_function(build_model(hidden, True)), batch)
-        rates = {variant: [] for variant in VARIANTS}
-        peak = {"fp32": [], "bf16": []}
+        compile_seconds["compiled_first_step_cached"] = first_step_seconds(
+            plain_step_function(build_model(hidden, True)), batch
+        )
+        rates: dict[str, list[float]] = {variant: [] for variant in VARIANTS}
+        peak: dict[str, list[float]] = {"fp32": [], "bf16": []}
         for _ in range(args.repeats):  # the hardware's limit measured next to each repetition
             peak["fp32"].append(matmul_flops_per_second(repeats=1)[0])
             peak["bf16"].append(matmul_flops_per_second(repeats=1, dtype=torch.bfloat16)[0])
@@ -342,7 +386,9 @@ def bench_train(args) -> dict:
             suffix = "" if variant == "compiled" else f"_{variant}"
             dtype_peak = peak["bf16" if bf16 else "fp32"]
             result[f"iterations_per_second_{name}{suffix}"] = summary(rates[variant])
-            result[f"utilisation_{name}{suffix}"] = with_target(f"utilisation_{name}{suffix}", ratio_summary([r * flops for r in rates[variant]], dtype_peak))
+            result[f"utilisation_{name}{suffix}"] = with_target(
+                f"utilisation_{name}{suffix}", ratio_summary([r * flops for r in rates[variant]], dtype_peak)
+            )
         # the exact fast path's utilisation against the fp32 peak, bf16's against the bf16 peak
         result[f"speedup_{name}"] = with_target(f"speedup_{name}", ratio_summary(rates["compiled"], rates["eager"]))
         result[f"bf16_speedup_{name}"] = ratio_summary(rates["bf16"], rates["eager"])
@@ -357,12 +403,19 @@ def bench_train(args) -> dict:
     with tempfile.TemporaryDirectory() as scratch:
         for repeat in range(args.repeats):
             torch.manual_seed(repeat)
-            plain.append(args.small_iterations / iterations_per_second(plain_step_function(build_model(128)), batch, args.small_iterations))
+            plain.append(
+                args.small_iterations
+                / iterations_per_second(plain_step_function(build_model(128)), batch, args.small_iterations)
+            )
             torch.manual_seed(repeat)
-            lightning.append(lightning_seconds(build_model(128), batch, args.small_iterations, Path(scratch) / str(repeat)))
+            lightning.append(
+                lightning_seconds(build_model(128), batch, args.small_iterations, Path(scratch) / str(repeat))
+            )
     result["lightning_seconds_cpu_small"] = summary(lightning)
     result["plain_seconds_cpu_small"] = summary(plain)
-    result["lightning_overhead_cpu_small"] = with_target("lightning_overhead_cpu_small", ratio_summary(lightning, plain))
+    result["lightning_overhead_cpu_small"] = with_target(
+        "lightning_overhead_cpu_small", ratio_summary(lightning, plain)
+    )
     return result
 
 
@@ -380,9 +433,16 @@ def exact_path_loss_rel_diff(steps: int, hidden: int = 128) -> dict:
         torch.manual_seed(1)
         losses[compiled] = [float(step(batch)) for batch in batches]
     eager, fast = losses[False], losses[True]
-    return {"steps": steps, "hidden_size": hidden, "eager_loss": eager[-1], "compiled_loss": fast[-1],
-            "rel_diff": abs(fast[-1] - eager[-1]) / abs(eager[-1]), "max_rel_diff_over_steps": max(abs(a - b) / abs(b) for a, b in zip(fast, eager)),
-            "target": 1e-4, "meets_target": abs(fast[-1] - eager[-1]) / abs(eager[-1]) <= 1e-4}  # fmt: skip
+    return {
+        "steps": steps,
+        "hidden_size": hidden,
+        "eager_loss": eager[-1],
+        "compiled_loss": fast[-1],
+        "rel_diff": abs(fast[-1] - eager[-1]) / abs(eager[-1]),
+        "max_rel_diff_over_steps": max(abs(a - b) / abs(b) for a, b in zip(fast, eager)),
+        "target": 1e-4,
+        "meets_target": abs(fast[-1] - eager[-1]) / abs(eager[-1]) <= 1e-4,
+    }
 
 
 # ------------------------------------------------------------------------ sampling
@@ -439,8 +499,16 @@ def bench_sampling(args) -> dict:
 
 def train_run(archive: Path, run: Path, overrides: list[str]) -> tuple[float, dict]:
     """Wall time and metrics.json of one `python train.py experiment=cpu_small` run on Human3.6M."""
-    command = [sys.executable, "train.py", "experiment=cpu_small", f"data.source={archive}", f"hydra.run.dir={run}",
-               "trainer.enable_progress_bar=false", "trainer.max_time=null", *overrides]  # fmt: skip
+    command = [
+        sys.executable,
+        "train.py",
+        "experiment=cpu_small",
+        f"data.source={archive}",
+        f"hydra.run.dir={run}",
+        "trainer.enable_progress_bar=false",
+        "trainer.max_time=null",
+        *overrides,
+    ]
     print("[bench] " + " ".join(command), flush=True)
     start = time.perf_counter()
     run_command(command)
@@ -478,8 +546,14 @@ def bench_runs(args) -> dict:
         "cpu_small_run_steps": [eager["global_step"], compiled["global_step"]],
         "cpu_small_run_speedup": eager_s / compiled_s,
         "cpu_small_run_val_elbo": {"eager": eager["val/elbo"], "compiled": compiled["val/elbo"]},
-        "bf16_val_elbo_rel_diff": {"fp32": fp32["val/elbo"], "bf16": bf16["val/elbo"], "steps": [fp32["global_step"], bf16["global_step"]],
-                                   "rel_diff": diff, "target": 0.03, "meets_target": diff <= 0.03},  # fmt: skip
+        "bf16_val_elbo_rel_diff": {
+            "fp32": fp32["val/elbo"],
+            "bf16": bf16["val/elbo"],
+            "steps": [fp32["global_step"], bf16["global_step"]],
+            "rel_diff": diff,
+            "target": 0.03,
+            "meets_target": diff <= 0.03,
+        },
     }
 
 
@@ -489,8 +563,14 @@ def bench_approaches_section(args) -> dict:
     return bench_approaches(args)
 
 
-SECTIONS = {"train": bench_train, "approaches": bench_approaches_section, "sampling": bench_sampling, "runs": bench_runs,
-            "data": bench_data, "eval": bench_eval}  # fmt: skip
+SECTIONS = {
+    "train": bench_train,
+    "approaches": bench_approaches_section,
+    "sampling": bench_sampling,
+    "runs": bench_runs,
+    "data": bench_data,
+    "eval": bench_eval,
+}
 
 
 def main() -> None:
@@ -498,10 +578,16 @@ def main() -> None:
     parser.add_argument("--out", default="reports/bench.json")
     parser.add_argument("--only", nargs="*", choices=list(SECTIONS), default=list(SECTIONS))
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--merge", action="store_true", help="keep the figures of sections not run now (each section records its own command)")
+    parser.add_argument(
+        "--merge",
+        action="store_true",
+        help="keep the figures of sections not run now (each section records its own command)",
+    )
     parser.add_argument("--paper-iterations", type=int, default=3, help="timed iterations at the paper configuration")
     parser.add_argument("--small-iterations", type=int, default=30, help="timed iterations at cpu_small and H = 256")
-    parser.add_argument("--configs", nargs="*", default=[name for name, _ in CONFIGS], choices=[name for name, _ in CONFIGS])
+    parser.add_argument(
+        "--configs", nargs="*", default=[name for name, _ in CONFIGS], choices=[name for name, _ in CONFIGS]
+    )
     parser.add_argument("--exact-steps", type=int, default=50, help="training steps of the eager-compiled comparison")
     parser.add_argument("--sampling-conditions", type=int, default=10, help="N of the sampling benchmark")
     parser.add_argument("--eval-repeats", type=int, default=2, help="repetitions of the (minutes-long) evaluation")
@@ -520,8 +606,12 @@ def main() -> None:
         print(f"[bench] {name} ...", flush=True)
         started = time.perf_counter()
         result.update(SECTIONS[name](args))
-        provenance[name] = {"command": command, "git_commit": result["git_commit"], "seconds": time.perf_counter() - started,
-                            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+        provenance[name] = {
+            "command": command,
+            "git_commit": result["git_commit"],
+            "seconds": time.perf_counter() - started,
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=1))  # after every section: a later failure loses only its own
     print(f"{'figure':24s} {'median':>10s} {'min':>10s} {'max':>10s} {'target':>8s}")

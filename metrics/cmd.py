@@ -60,6 +60,9 @@ class CMD(Metric):
 
     full_state_update = False
     higher_is_better = False
+    pred_motion_sum: torch.Tensor  # states (add_state)
+    gt_motion_sum: torch.Tensor
+    conditions: torch.Tensor
 
     def __init__(
         self,
@@ -74,18 +77,12 @@ class CMD(Metric):
         self.n_frames, self.num_classes = int(n_frames), int(num_classes)
         self.joints, self.root = tuple(int(j) for j in joints), int(root)
         c, steps = self.num_classes, self.n_frames - 1
-        self.add_state(
-            "pred_motion_sum", torch.zeros(c, steps, dtype=torch.float64), dist_reduce_fx="sum"
-        )
+        self.add_state("pred_motion_sum", torch.zeros(c, steps, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("gt_motion_sum", torch.zeros(c, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("conditions", torch.zeros(c, dtype=torch.float64), dist_reduce_fx="sum")
 
-    def update(
-        self, pred_pos: torch.Tensor, gt_pos: torch.Tensor, classes: torch.Tensor | None = None
-    ) -> None:
-        assert (
-            pred_pos.ndim == 5 and pred_pos.shape[-1] == 3 and pred_pos.shape[2] == self.n_frames
-        ), (
+    def update(self, pred_pos: torch.Tensor, gt_pos: torch.Tensor, classes: torch.Tensor | None = None) -> None:
+        assert pred_pos.ndim == 5 and pred_pos.shape[-1] == 3 and pred_pos.shape[2] == self.n_frames, (
             f"CMD expects position samples (B, K, {self.n_frames}, J, 3), got {tuple(pred_pos.shape)}"
         )
         assert gt_pos.shape == pred_pos.shape[:1] + pred_pos.shape[2:], (
@@ -93,18 +90,14 @@ class CMD(Metric):
         )
         b = pred_pos.shape[0]
         if classes is None:
-            assert self.num_classes == 1, (
-                f"classes are needed with num_classes = {self.num_classes}"
-            )
+            assert self.num_classes == 1, f"classes are needed with num_classes = {self.num_classes}"
             classes = torch.zeros(b, dtype=torch.long, device=pred_pos.device)
         classes = classes.to(device=pred_pos.device, dtype=torch.long)
         assert classes.shape == (b,), f"classes {tuple(classes.shape)} do not match {b} conditions"
         assert bool(((classes >= 0) & (classes < self.num_classes)).all()), (
             f"classes must lie in [0, {self.num_classes}), got {classes.tolist()}"
         )
-        pred = frame_motion(position_layout(pred_pos.double(), self.joints, self.root)).mean(
-            1
-        )  # (B, T-1)
+        pred = frame_motion(position_layout(pred_pos.double(), self.joints, self.root)).mean(1)  # (B, T-1)
         gt = frame_motion(position_layout(gt_pos.double(), self.joints, self.root)).sum(-1)  # (B,)
         self.pred_motion_sum.index_add_(0, classes, pred)
         self.gt_motion_sum.index_add_(0, classes, gt)
@@ -114,9 +107,7 @@ class CMD(Metric):
         seen = self.conditions > 0  # (C,)
         motion = self.pred_motion_sum / self.conditions[:, None]  # (C, T-1), nan where unseen
         reference = self.gt_motion_sum / (self.conditions * (self.n_frames - 1))  # (C,)
-        weights = torch.arange(
-            self.n_frames - 1, 0, -1, dtype=torch.float64, device=motion.device
-        )  # T - t
+        weights = torch.arange(self.n_frames - 1, 0, -1, dtype=torch.float64, device=motion.device)  # T - t
         per_class = ((motion - reference[:, None]).abs() * weights).sum(-1)  # (C,)
         share = self.conditions / self.conditions.sum()
         cmd = (per_class[seen] * share[seen]).sum()

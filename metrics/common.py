@@ -69,6 +69,9 @@ class PerConditionStatistic(Metric):
     """
 
     full_state_update = False
+    value_sum: torch.Tensor  # states (add_state)
+    value_sq_sum: torch.Tensor
+    conditions: torch.Tensor
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

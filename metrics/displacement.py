@@ -112,11 +112,7 @@ class MMADE(_Displacement):
         pred = self._layout(pred_pos)  # (B, K, T, J', 3)
         values = []
         for b, futures in enumerate(multimodal_futures):  # ragged: M_b differs per condition
-            assert (
-                futures.ndim == 4
-                and futures.shape[0] > 0
-                and futures.shape[1:] == pred_pos.shape[2:]
-            ), (
+            assert futures.ndim == 4 and futures.shape[0] > 0 and futures.shape[1:] == pred_pos.shape[2:], (
                 f"multimodal futures of condition {b}: expected (M, {', '.join(map(str, pred_pos.shape[2:]))}) "
                 f"with M >= 1, got {tuple(futures.shape)}"
             )

@@ -85,9 +85,7 @@ class LatentDiversity(PerConditionStatistic):
     higher_is_better = True
 
     def update(self, h: torch.Tensor) -> None:
-        assert h.ndim == 3, (
-            f"LatentDiversity expects initial states (B, K, L), got {tuple(h.shape)}"
-        )
+        assert h.ndim == 3, f"LatentDiversity expects initial states (B, K, L), got {tuple(h.shape)}"
         self._add(mean_pairwise_distance(h.double()))
 
     def compute(self) -> dict[str, torch.Tensor]:

@@ -25,6 +25,9 @@ class ELBO(Metric):
 
     full_state_update = False
     higher_is_better = False
+    reconstruction_sum: torch.Tensor  # states (add_state)
+    kl_sum: torch.Tensor
+    windows: torch.Tensor
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

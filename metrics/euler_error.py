@@ -67,6 +67,8 @@ class EulerAngleError(Metric):
 
     full_state_update = False
     higher_is_better = False
+    error_sum: torch.Tensor  # states (add_state)
+    windows: torch.Tensor
 
     def __init__(self, n_frames: int, **kwargs):
         super().__init__(**kwargs)

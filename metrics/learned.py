@@ -43,9 +43,7 @@ class ConditionalInceptionScore(PerConditionStatistic):
     def update(self, probs: torch.Tensor) -> None:
         assert probs.ndim == 3, f"expected class probabilities (B, K, C), got {tuple(probs.shape)}"
         probs = probs.double()
-        assert bool((probs >= 0).all()) and bool(
-            ((probs.sum(-1) - 1).abs() <= PROBABILITY_TOLERANCE).all()
-        ), (
+        assert bool((probs >= 0).all()) and bool(((probs.sum(-1) - 1).abs() <= PROBABILITY_TOLERANCE).all()), (
             "probs must be probabilities (non-negative, each row summing to 1); apply softmax to logits"
         )
         self._add(conditional_inception_score(probs))
@@ -64,6 +62,8 @@ class Quality(Metric):
 
     full_state_update = False
     higher_is_better = True
+    correct: torch.Tensor  # states (add_state)
+    total: torch.Tensor
 
     def __init__(self, from_logits: bool = True, **kwargs):
         super().__init__(**kwargs)

@@ -28,9 +28,7 @@ from stochmotion.data.synthetic import MODES, nearest_mode
 KL_EPS = 1e-6
 
 
-def mode_labels(
-    samples: torch.Tensor | np.ndarray, templates: torch.Tensor | np.ndarray
-) -> torch.Tensor:
+def mode_labels(samples: torch.Tensor | np.ndarray, templates: torch.Tensor | np.ndarray) -> torch.Tensor:
     """Nearest mode of each sampled future (SPEC 2.5).
 
     Args:
@@ -41,12 +39,10 @@ def mode_labels(
         (B, K) int64 mode index of every sample.
     """
     samples, templates = (
-        x.detach().cpu().double().numpy() if torch.is_tensor(x) else np.asarray(x)
-        for x in (samples, templates)
+        x.detach().cpu().double().numpy() if torch.is_tensor(x) else np.asarray(x) for x in (samples, templates)
     )
     assert samples.ndim == 4 and templates.ndim == 4 and len(samples) == len(templates), (
-        f"expected samples (B, K, T, 99) and templates (B, M, T, 99), "
-        f"got {samples.shape} and {templates.shape}"
+        f"expected samples (B, K, T, 99) and templates (B, M, T, 99), got {samples.shape} and {templates.shape}"
     )
     return torch.from_numpy(nearest_mode(samples, templates))
 
@@ -70,6 +66,10 @@ class ModeCoverage(Metric):
 
     full_state_update = False
     higher_is_better = True  # for coverage; the divergences are better when lower
+    probabilities: torch.Tensor  # a buffer (register_buffer)
+    covered_sum: torch.Tensor  # states (add_state)
+    conditions: torch.Tensor
+    counts: torch.Tensor
 
     def __init__(
         self,
@@ -88,18 +88,12 @@ class ModeCoverage(Metric):
         self.register_buffer("probabilities", p, persistent=False)
         self.add_state("covered_sum", torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("conditions", torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state(
-            "counts", torch.zeros(self.n_modes, dtype=torch.float64), dist_reduce_fx="sum"
-        )
+        self.add_state("counts", torch.zeros(self.n_modes, dtype=torch.float64), dist_reduce_fx="sum")
 
     def update(self, sample_modes: torch.Tensor) -> None:
-        assert sample_modes.ndim == 2, (
-            f"expected mode labels (B, K), got {tuple(sample_modes.shape)}"
-        )
+        assert sample_modes.ndim == 2, f"expected mode labels (B, K), got {tuple(sample_modes.shape)}"
         modes = sample_modes.to(device=self.counts.device, dtype=torch.long)
-        assert bool(((modes >= 0) & (modes < self.n_modes)).all()), (
-            f"mode labels must lie in [0, {self.n_modes})"
-        )
+        assert bool(((modes >= 0) & (modes < self.n_modes)).all()), f"mode labels must lie in [0, {self.n_modes})"
         hit = torch.zeros(modes.shape[0], self.n_modes, dtype=torch.bool, device=modes.device)
         hit.scatter_(1, modes, True)  # (B, M) modes reached by at least one sample
         support = self.probabilities > 0  # (M,)

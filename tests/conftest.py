@@ -5,12 +5,30 @@ from __future__ import annotations
 import hashlib
 import os
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 os.environ.setdefault("WANDB_MODE", "disabled")
+
+# The overrides of a tiny train.py run on the synthetic data (two epochs of two steps).
+TINY_TRAIN = (
+    "experiment=smoke",
+    "data.n_predicted=8",
+    "data.batch_size=16",
+    "data.windows_per_epoch=32",
+    "data.val_windows=16",
+    "data.synthetic.n_train=40",
+    "data.synthetic.n_val=8",
+    "data.synthetic.n_test=8",
+    "model.hidden_size=16",
+    "trainer.max_epochs=2",
+    "trainer.enable_progress_bar=false",
+    "trainer.enable_model_summary=false",
+    "callbacks.periodic_checkpoint.every_n_train_steps=2",
+)
 
 SHARED_DATA = Path(os.environ.get("STOCHMOTION_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
 
@@ -31,9 +49,7 @@ def release_rows(n_frames: int, n_columns: int, seed: int, constant: tuple[int, 
     return rows
 
 
-def write_release(
-    root: Path, files: dict[str, np.ndarray | str | bytes], as_zip: bool, prefix: str = ""
-) -> Path:
+def write_release(root: Path, files: Mapping[str, np.ndarray | str | bytes], as_zip: bool, prefix: str = "") -> Path:
     """Lay out `files` ({relative path: rows or raw text}) as a folder or a zip under `root`."""
     root.mkdir(parents=True, exist_ok=True)
 
@@ -94,8 +110,14 @@ def release_module(small_h36m, tmp_path):
 
     from stochmotion.data.datamodule import MotionDataModule
 
-    module = MotionDataModule(dataset="h36m", source=str(small_h36m), cache_dir=str(tmp_path / "cache"),
-                              n_observed=16, n_predicted=30, val_fraction=0.3)  # fmt: skip
+    module = MotionDataModule(
+        dataset="h36m",
+        source=str(small_h36m),
+        cache_dir=str(tmp_path / "cache"),
+        n_observed=16,
+        n_predicted=30,
+        val_fraction=0.3,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         module.setup("fit")

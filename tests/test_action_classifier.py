@@ -22,15 +22,11 @@ TINY = dict(channels=(8, 16, 8, 16, 16, 32), hidden=32, dropout=0.1, batch_size=
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def toy_clips(
-    n: int, seed: int, n_frames: int = 16, n_joints: int = 5
-) -> tuple[torch.Tensor, torch.Tensor]:
+def toy_clips(n: int, seed: int, n_frames: int = 16, n_joints: int = 5) -> tuple[torch.Tensor, torch.Tensor]:
     """Two classes of clips: joints still (0) or oscillating along x (1), with noise."""
     generator = torch.Generator().manual_seed(seed)
     labels = torch.arange(n) % 2
-    positions = (
-        torch.randn(n, 1, n_joints, 3, generator=generator) * 0.3
-    )  # a random rest pose per clip
+    positions = torch.randn(n, 1, n_joints, 3, generator=generator) * 0.3  # a random rest pose per clip
     time = torch.arange(n_frames, dtype=torch.float32)[None, :, None]
     phase = torch.rand(n, 1, 1, generator=generator) * 2 * math.pi
     swing = 0.2 * torch.sin(2 * math.pi * time / 8 + phase) * labels[:, None, None]  # (n, T, 1)
@@ -69,33 +65,21 @@ def test_classifier_takes_quaternions_or_converted_positions(synthetic_datamodul
 def test_learns_a_separable_toy_problem_and_seeding():
     config = ac.ActionClassifierConfig(n_frames=16, epochs=4, **TINY)
     train, val = toy_clips(256, seed=1), toy_clips(128, seed=2)
-    classifier, curve = ac.train_action_classifier(
-        train, val, ["still", "swinging"], config, seed=0, progress=False
-    )
-    assert [row["epoch"] for row in curve] == [1, 2, 3, 4] and set(curve[0]) == set(
-        common.CURVE_COLUMNS
-    )
+    classifier, curve = ac.train_action_classifier(train, val, ["still", "swinging"], config, seed=0, progress=False)
+    assert [row["epoch"] for row in curve] == [1, 2, 3, 4] and set(curve[0]) == set(common.CURVE_COLUMNS)
     assert curve[-1]["val_accuracy"] > 0.9
     assert classifier.accuracy(*val) == pytest.approx(curve[-1]["val_accuracy"])
 
     state = classifier.network.state_dict()
     short = ac.ActionClassifierConfig(n_frames=16, epochs=1, **TINY)
-    again, _ = ac.train_action_classifier(
-        train, val, ["still", "swinging"], short, seed=0, progress=False
-    )
-    twin, _ = ac.train_action_classifier(
-        train, val, ["still", "swinging"], short, seed=0, progress=False
-    )
-    other, _ = ac.train_action_classifier(
-        train, val, ["still", "swinging"], short, seed=1, progress=False
-    )
+    again, _ = ac.train_action_classifier(train, val, ["still", "swinging"], short, seed=0, progress=False)
+    twin, _ = ac.train_action_classifier(train, val, ["still", "swinging"], short, seed=0, progress=False)
+    other, _ = ac.train_action_classifier(train, val, ["still", "swinging"], short, seed=1, progress=False)
     assert all(
-        torch.equal(a, b)
-        for a, b in zip(again.network.state_dict().values(), twin.network.state_dict().values())
+        torch.equal(a, b) for a, b in zip(again.network.state_dict().values(), twin.network.state_dict().values())
     )
     assert not all(
-        torch.equal(a, b)
-        for a, b in zip(again.network.state_dict().values(), other.network.state_dict().values())
+        torch.equal(a, b) for a, b in zip(again.network.state_dict().values(), other.network.state_dict().values())
     )
     assert not torch.equal(state["head.3.weight"], again.network.state_dict()["head.3.weight"])
 
@@ -106,9 +90,7 @@ def test_bad_training_inputs_raise():
     with pytest.raises(ValueError, match="labels must lie"):
         ac.train_action_classifier(train, val, ["only"], config, progress=False)
     with pytest.raises(ValueError, match="expected positions"):
-        ac.train_action_classifier(
-            (train[0][:, :10], train[1]), val, ["a", "b"], config, progress=False
-        )
+        ac.train_action_classifier((train[0][:, :10], train[1]), val, ["a", "b"], config, progress=False)
     with pytest.raises(ValueError, match="6 widths"):
         ac.ActionClassifierConfig(channels=(8, 8))
 
@@ -118,9 +100,7 @@ def test_bad_training_inputs_raise():
 
 @pytest.fixture(scope="module")
 def synthetic_datamodule():
-    return MotionDataModule(
-        dataset="synthetic", synthetic={"n_train": 200, "n_val": 50, "n_test": 50}
-    )
+    return MotionDataModule(dataset="synthetic", synthetic={"n_train": 200, "n_val": 50, "n_test": 50})
 
 
 SYNTHETIC_CONFIG = ac.ActionClassifierConfig(
@@ -160,19 +140,14 @@ def test_cache_folder_and_metadata(cached, synthetic_datamodule):
     key = ac.cache_key(common.data_identity(synthetic_datamodule), SYNTHETIC_CONFIG, 0, "mode")
     directory = cache_dir / "evaluators" / f"action-synthetic-{key}"
     assert classifier.metadata["directory"] == str(directory)
-    assert sorted(p.name for p in (cache_dir / "evaluators").iterdir()) == [
-        directory.name
-    ]  # no staging left
+    assert sorted(p.name for p in (cache_dir / "evaluators").iterdir()) == [directory.name]  # no staging left
     assert {p.name for p in directory.iterdir()} == {"model.pt", "metadata.json", "curve.csv"}
     metadata = json.loads((directory / "metadata.json").read_text())
     assert metadata["key"] == key and metadata["seed"] == 0 and metadata["label_source"] == "mode"
     assert metadata["held_out_accuracy"] == metadata["curve"][-1]["val_accuracy"]
     assert len(metadata["curve"]) == SYNTHETIC_CONFIG.epochs
     assert metadata["config"] == SYNTHETIC_CONFIG.to_dict()
-    assert (
-        metadata["windows"]["train"]["windows"] == 200
-        and metadata["windows"]["val"]["windows"] == 50
-    )
+    assert metadata["windows"]["train"]["windows"] == 200 and metadata["windows"]["val"]["windows"] == 50
     assert sum(metadata["windows"]["train"]["per_class"].values()) == 200
     assert metadata["data"]["dataset"] == "synthetic" and metadata["wall_time_s"] > 0
     assert metadata["joints"] == list(evaluator_input(synthetic_datamodule).joints)
@@ -188,21 +163,14 @@ def test_second_load_uses_the_cache(cached, synthetic_datamodule, monkeypatch):
         raise AssertionError("the cached classifier should have been loaded")
 
     monkeypatch.setattr(ac, "train_action_classifier", no_training)
-    loaded = ac.load_or_train(
-        synthetic_datamodule, cache_dir, SYNTHETIC_CONFIG, seed=0, label_source="mode"
-    )
-    assert all(
-        torch.equal(a, b)
-        for a, b in zip(loaded.state_dict().values(), classifier.state_dict().values())
-    )
+    loaded = ac.load_or_train(synthetic_datamodule, cache_dir, SYNTHETIC_CONFIG, seed=0, label_source="mode")
+    assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), classifier.state_dict().values()))
     assert loaded.metadata["held_out_accuracy"] == classifier.metadata["held_out_accuracy"]
     clips = torch.nn.functional.normalize(torch.randn(2, 60, 32, 4), dim=-1)
     assert torch.allclose(loaded.predict_proba(clips), classifier.predict_proba(clips))
     # A different seed (or config) is another classifier: it would train.
     with pytest.raises(AssertionError, match="should have been loaded"):
-        ac.load_or_train(
-            synthetic_datamodule, cache_dir, SYNTHETIC_CONFIG, seed=1, label_source="mode"
-        )
+        ac.load_or_train(synthetic_datamodule, cache_dir, SYNTHETIC_CONFIG, seed=1, label_source="mode")
 
 
 def test_cache_key_depends_on_seed_config_labels_and_data(synthetic_datamodule):
@@ -244,10 +212,7 @@ def test_window_clips_are_the_last_frames(synthetic_datamodule):
 def test_cli_errors(capsys):
     assert cli.action_main(["--dataset", "h36m"]) == 1
     assert "data.source is not set" in capsys.readouterr().err
-    assert (
-        cli.action_main(["--dataset", "synthetic", "--labels", "action", "--cache-dir", "/nonexistent/x"])
-        == 1
-    )
+    assert cli.action_main(["--dataset", "synthetic", "--labels", "action", "--cache-dir", "/nonexistent/x"]) == 1
     assert "label_source='mode'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli.action_main(["--dataset", "h36m", "--epochs", "0"])

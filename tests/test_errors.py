@@ -23,16 +23,20 @@ def test_a_value_error_the_platform_raises_is_a_user_error():
     assert user_error(error) is error
 
 
-@pytest.mark.parametrize("action", [lambda: np.zeros(3).reshape(2, 2), lambda: torch.zeros(3).view(2, 2).sum(),
-                                    lambda: int("three")])  # fmt: skip
+@pytest.mark.parametrize(
+    "action", [lambda: np.zeros(3).reshape(2, 2), lambda: torch.zeros(3).view(2, 2).sum(), lambda: int("three")]
+)
 def test_a_value_error_from_a_library_keeps_its_traceback(action):
     error = caught(action)
     assert not raised_here(error) and user_error(error) is None
 
 
 def test_errors_that_hydra_wraps_are_judged_and_reported_by_their_cause():
-    ours = caught(lambda: instantiate({"_target_": "stochmotion.mixmatch.MixAndMatch", "hidden_size": 16,
-                                       "pose_size": 12, "alpha": 1.5}))  # fmt: skip
+    ours = caught(
+        lambda: instantiate(
+            {"_target_": "stochmotion.mixmatch.MixAndMatch", "hidden_size": 16, "pose_size": 12, "alpha": 1.5}
+        )
+    )
     assert isinstance(ours, InstantiationException)
     assert isinstance(user_error(ours), ValueError) and "\n" not in str(user_error(ours))
     theirs = caught(lambda: instantiate({"_target_": "numpy.zeros", "shape": -1}))

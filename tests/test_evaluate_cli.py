@@ -23,7 +23,13 @@ def evaluate(*overrides: str) -> subprocess.CompletedProcess:
 
 def test_zero_velocity_metrics_land_in_the_run_dir_and_are_not_overwritten(small_h36m, tmp_path):
     out = tmp_path / "run"
-    args = ["baseline=zero_velocity", "data=h36m", f"data.source={small_h36m}", f"data.cache_dir={tmp_path / 'c'}", f"hydra.run.dir={out}"]
+    args = [
+        "baseline=zero_velocity",
+        "data=h36m",
+        f"data.source={small_h36m}",
+        f"data.cache_dir={tmp_path / 'c'}",
+        f"hydra.run.dir={out}",
+    ]
     first = evaluate(*args)
     assert first.returncode == 0, first.stderr
     metrics = json.loads((out / "metrics.json").read_text())
@@ -44,8 +50,13 @@ def test_bad_release_file_exits_non_zero_naming_file_and_line(tmp_path):
     files = small_h36m_files()
     files["S1/walking_2.txt"] = "0.1," * 98 + "oops\n"
     source = write_release(tmp_path / "src", files, as_zip=True)
-    result = evaluate("baseline=zero_velocity", "data=h36m", f"data.source={source}",
-                      f"data.cache_dir={tmp_path / 'c'}", f"hydra.run.dir={tmp_path / 'run'}")  # fmt: skip
+    result = evaluate(
+        "baseline=zero_velocity",
+        "data=h36m",
+        f"data.source={source}",
+        f"data.cache_dir={tmp_path / 'c'}",
+        f"hydra.run.dir={tmp_path / 'run'}",
+    )
     assert result.returncode == 1
     assert "S1/walking_2.txt, line 1, column 99: expected a number, found 'oops'" in result.stderr
     assert not (tmp_path / "run" / "metrics.json").exists()
@@ -56,8 +67,14 @@ def test_bad_release_file_exits_non_zero_naming_file_and_line(tmp_path):
 def deterministic_run(tmp_path_factory) -> Path:
     """A smoke-scale training run of the deterministic GRU (`conditioning=none`)."""
     run = tmp_path_factory.mktemp("runs") / "none"
-    command = [sys.executable, "train.py", "experiment=smoke", "conditioning=none",
-               f"hydra.run.dir={run}", "trainer.enable_progress_bar=false"]  # fmt: skip
+    command = [
+        sys.executable,
+        "train.py",
+        "experiment=smoke",
+        "conditioning=none",
+        f"hydra.run.dir={run}",
+        "trainer.enable_progress_bar=false",
+    ]
     result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-2000:]
     return run

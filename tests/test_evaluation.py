@@ -71,7 +71,9 @@ def np_euler(rows: np.ndarray) -> np.ndarray:
     y = -np.arcsin(np.clip(R[..., 0, 2], -1, 1))
     x = np.arctan2(R[..., 1, 2] / np.cos(y), R[..., 2, 2] / np.cos(y))
     z = np.arctan2(R[..., 0, 1] / np.cos(y), R[..., 0, 0] / np.cos(y))
-    out = np.concatenate([np.zeros(rows.shape[:-1] + (3,)), np.stack([x, y, z], -1).reshape(rows.shape[:-1] + (-1,))], -1)
+    out = np.concatenate(
+        [np.zeros(rows.shape[:-1] + (3,)), np.stack([x, y, z], -1).reshape(rows.shape[:-1] + (-1,))], -1
+    )
     out[..., :6] = 0
     return out
 
@@ -114,9 +116,11 @@ def test_metrics_are_recomputed_from_samples_npz_with_numpy(release_module, tmp_
 
     for action in ("walking", "eating"):
         rows = saved["euler_action"] == action
-        per_frame = np_best_of_k_euler(saved["euler_pred_expmap"][rows].astype(np.float64),
-                                       saved["euler_gt_expmap"][rows].astype(np.float64),
-                                       saved["euler_reference"][rows].astype(np.float64))  # fmt: skip
+        per_frame = np_best_of_k_euler(
+            saved["euler_pred_expmap"][rows].astype(np.float64),
+            saved["euler_gt_expmap"][rows].astype(np.float64),
+            saved["euler_reference"][rows].astype(np.float64),
+        )
         for ms, frame in (("80", 1), ("400", 9), ("1000", 24)):
             assert written["euler_error"][action][ms] == pytest.approx(per_frame[frame], abs=1e-5)
 
@@ -124,9 +128,27 @@ def test_metrics_are_recomputed_from_samples_npz_with_numpy(release_module, tmp_
 def test_zero_velocity_gives_the_schema_with_zero_diversity(release_module):
     options = EvaluationOptions(k=4, n_conditions=5, stride=7, euler_k=3, inception=False, quality=False)
     metrics, samples = evaluate_method(BaselineMethod(ZeroVelocity()), release_module, options)
-    for key in ("method", "dataset", "k", "n_conditions", "elbo", "kl_test", "kl_train_final", "diversity", "apd",
-                "ade", "fde", "mmade", "mmfde", "quality", "inception_score", "latent_diversity",
-                "noise_weight_ratio", "cmd", "euler_error"):  # fmt: skip
+    for key in (
+        "method",
+        "dataset",
+        "k",
+        "n_conditions",
+        "elbo",
+        "kl_test",
+        "kl_train_final",
+        "diversity",
+        "apd",
+        "ade",
+        "fde",
+        "mmade",
+        "mmfde",
+        "quality",
+        "inception_score",
+        "latent_diversity",
+        "noise_weight_ratio",
+        "cmd",
+        "euler_error",
+    ):
         assert key in metrics, key
     assert metrics["diversity"] == 0 and metrics["apd"] == 0
     assert metrics["elbo"] is None and "elbo" in metrics["notes"]
@@ -153,7 +175,9 @@ def locate(motion: torch.Tensor, sequences: dict[str, torch.Tensor]) -> tuple[st
     """(sequence, first frame) where `motion` (T, J, 4) occurs in the test sequences, up to each joint's sign."""
     for key, sequence in sequences.items():
         for start in range(len(sequence) - len(motion) + 1):
-            if torch.allclose((sequence[start : start + len(motion)] * motion).sum(-1).abs(), torch.ones(()), atol=1e-6):
+            if torch.allclose(
+                (sequence[start : start + len(motion)] * motion).sum(-1).abs(), torch.ones(()), atol=1e-6
+            ):
                 return key, start
     raise AssertionError("motion not found in the test sequences")
 
@@ -164,7 +188,9 @@ def quality_of(method, module: MotionDataModule, tmp_path, quality_n: int, folds
     return hook(build_conditions(module, n_conditions=4, stride=5))
 
 
-def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_class(release_module, tmp_path, monkeypatch):
+def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_class(
+    release_module, tmp_path, monkeypatch
+):
     seen = {}
 
     def capture(real, generated, **options):

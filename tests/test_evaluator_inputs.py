@@ -89,12 +89,17 @@ def test_real_joints_read_are_neither_constant_nor_on_their_parent(dataset, real
 
 
 def test_a_constant_joint_rotation_changes_no_classifier_output(synthetic_module):
-    for inputs in (evaluator_input(synthetic_module), EvaluatorInput(CMU_SKELETON, cmu_constants_measured_on_random_rows())):
+    for inputs in (
+        evaluator_input(synthetic_module),
+        EvaluatorInput(CMU_SKELETON, cmu_constants_measured_on_random_rows()),
+    ):
         clips = random_clips(4, inputs.skeleton.n_joints, seed=1)
         moved = clips.clone()
         held = list(inputs.constants.joints)
         moved[:, :, held] = random_clips(4, inputs.skeleton.n_joints, seed=2)[:, :, held]
-        assert not torch.equal(inputs.skeleton.forward_kinematics(clips.double()), inputs.skeleton.forward_kinematics(moved.double()))
+        assert not torch.equal(
+            inputs.skeleton.forward_kinematics(clips.double()), inputs.skeleton.forward_kinematics(moved.double())
+        )
         assert torch.equal(inputs(clips), inputs(moved))
         action = ac.ActionClassifier(TINY, ["a", "b"], len(inputs.joints), inputs.to_dict()).eval()
         assert torch.equal(action.predict_proba(clips), action.predict_proba(moved))
@@ -153,6 +158,7 @@ def assert_same_inputs_on_both_paths(module: MotionDataModule, label_source: str
     classes = ac.class_names(module, label_source)
     config = ac.ActionClassifierConfig(**{**TINY.to_dict(), "n_train_windows": 5})
     trained_on, _ = ac.training_clips(module, config, seed=3, label_source=label_source, classes=classes)
+    assert module.train_set is not None
     indices = common.random_indices(len(module.train_set), config.n_train_windows, seed=3)
     clips, _ = common.window_clips(module.train_set, indices, config.n_frames)  # the same clips, as quaternions
 

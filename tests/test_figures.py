@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from conftest import TINY_TRAIN as TINY
 from hydra import compose, initialize_config_dir
 from PIL import Image
 
@@ -36,14 +37,28 @@ def poses(shape: tuple[int, ...], seed: int) -> np.ndarray:
 
 def write_samples(path: Path, n: int = 3, k: int = 6, t: int = 4, horizon: int = 10) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, obs_pos=poses((n, t), 0), gt_pos=poses((n, horizon), 1), pred_pos=poses((n, k, horizon), 2),
-             window_id=np.array([f"walking/1/{i}" for i in range(n)]), action=np.zeros(n, dtype=np.int64))  # fmt: skip
+    np.savez(
+        path,
+        obs_pos=poses((n, t), 0),
+        gt_pos=poses((n, horizon), 1),
+        pred_pos=poses((n, k, horizon), 2),
+        window_id=np.array([f"walking/1/{i}" for i in range(n)]),
+        action=np.zeros(n, dtype=np.int64),
+    )
     return path
 
 
 def write_curves(path: Path, steps=(0, 10, 20), quality: bool = True) -> Path:
-    rows = [{"step": s, "latent_diversity_mean": 1 + s / 10, "latent_diversity_std": 0.1, "diversity": 0.5 + s / 20,
-             "quality": (0.3 + s / 100) if quality else None} for s in steps]  # fmt: skip
+    rows = [
+        {
+            "step": s,
+            "latent_diversity_mean": 1 + s / 10,
+            "latent_diversity_std": 0.1,
+            "diversity": 0.5 + s / 20,
+            "quality": (0.3 + s / 100) if quality else None,
+        }
+        for s in steps
+    ]
     pd.DataFrame(rows).to_csv(path, index=False)
     return path
 
@@ -67,7 +82,9 @@ def test_curve_figures_draw_what_exists_and_say_what_is_missing(tmp_path):
     assert path.is_file() and problems == ["fig5: barsoum: no curves on h36m"] and drawn == ["yan", "mixmatch"]
     path, problems, drawn6 = F.fig6_diversity_quality(curves, tmp_path / "fig6.png")
     assert path.is_file()
-    assert "fig6: walker: no curves on h36m" in problems and any(p.startswith("fig6: yan: no quality") for p in problems)
+    assert "fig6: walker: no curves on h36m" in problems and any(
+        p.startswith("fig6: yan: no quality") for p in problems
+    )
     assert drawn6 == ["yan", "mixmatch"]  # yan's diversity is drawn though its quality is missing
     path, problems, _ = F.fig5_latent_diversity([], tmp_path / "empty.png")
     assert path.is_file() and "no run has a curves.csv" in problems[0]
@@ -78,7 +95,9 @@ def test_reports_draw_every_figure_from_runs(tmp_path):
     for method in ("mixmatch", "yan"):
         run = runs / f"h36m_{method}"
         (run / "eval").mkdir(parents=True)
-        (run / "config.yaml").write_text(json.dumps({"method": method, "seed": 0, "data": {"dataset": "h36m"}, "conditioning": {}}))
+        (run / "config.yaml").write_text(
+            json.dumps({"method": method, "seed": 0, "data": {"dataset": "h36m"}, "conditioning": {}})
+        )
         (run / "metrics.json").write_text("{}")
         (run / "eval" / "metrics.json").write_text(json.dumps({"method": method, "dataset": "h36m", "diversity": 1.0}))
         write_samples(run / "eval" / "samples.npz")
@@ -92,18 +111,28 @@ def test_reports_draw_every_figure_from_runs(tmp_path):
 
 # ------------------------------------------------------------------ the training curves
 
-TINY = ("experiment=smoke", "data.n_predicted=8", "data.batch_size=16", "data.windows_per_epoch=32",
-        "data.val_windows=16", "data.synthetic.n_train=40", "data.synthetic.n_val=8", "data.synthetic.n_test=8",
-        "model.hidden_size=16", "trainer.max_epochs=2", "trainer.enable_progress_bar=false",
-        "trainer.enable_model_summary=false", "callbacks.periodic_checkpoint.every_n_train_steps=2")  # fmt: skip
-
 
 def tiny_run(run_dir: Path, curves: bool) -> dict:
-    extra = ["callbacks=[default,training_curves]", "callbacks.training_curves.n_conditions=4",
-             "callbacks.training_curves.k=3"] if curves else []  # fmt: skip
+    extra = (
+        [
+            "callbacks=[default,training_curves]",
+            "callbacks.training_curves.n_conditions=4",
+            "callbacks.training_curves.k=3",
+        ]
+        if curves
+        else []
+    )
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=[*TINY, f"run_dir={run_dir}", f"paths.cache_dir={run_dir.parent / 'cache'}",
-                                          "conditioning=mixmatch", *extra])  # fmt: skip
+        cfg = compose(
+            "train",
+            overrides=[
+                *TINY,
+                f"run_dir={run_dir}",
+                f"paths.cache_dir={run_dir.parent / 'cache'}",
+                "conditioning=mixmatch",
+                *extra,
+            ],
+        )
     metrics, _ = train(cfg)
     return metrics
 
@@ -120,7 +149,9 @@ def test_curves_match_the_saved_checkpoints_and_leave_training_unchanged(tmp_pat
     assert float(rows[4]["latent_diversity_mean"]) > 0 and not rows[4]["quality"]
 
     before = {step: dict(row) for step, row in rows.items()}
-    curves_from_checkpoints(tmp_path / "with", n_conditions=4, k=3, quality=True, quality_n=8, quality_epochs=1, overwrite=True)
+    curves_from_checkpoints(
+        tmp_path / "with", n_conditions=4, k=3, quality=True, quality_n=8, quality_epochs=1, overwrite=True
+    )
     after = read_curves(tmp_path / "with" / "curves.csv")
     for step in (2, 4):  # measured again from the saved checkpoint: the same numbers
         for column in ("latent_diversity_mean", "latent_diversity_std", "diversity"):

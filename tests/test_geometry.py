@@ -168,9 +168,7 @@ def test_quat_known_values():
 
 def test_quat_rotmat_consistent_with_rodrigues():
     r = random_expmaps(300, seed=4).reshape(3, 100, 3)
-    torch.testing.assert_close(
-        g.quat_to_rotmat(g.expmap_to_quat(r)), g.expmap_to_rotmat(r), atol=1e-6, rtol=0
-    )
+    torch.testing.assert_close(g.quat_to_rotmat(g.expmap_to_quat(r)), g.expmap_to_rotmat(r), atol=1e-6, rtol=0)
 
 
 def test_expmap_quat_round_trip():
@@ -194,12 +192,8 @@ def test_quat_rotmat_round_trip():
 
 def test_quat_multiply_and_conjugate_match_matrices():
     a, b = random_quats((3, 20), seed=8), random_quats((3, 20), seed=9)
-    torch.testing.assert_close(
-        g.quat_to_rotmat(g.quat_multiply(a, b)), g.quat_to_rotmat(a) @ g.quat_to_rotmat(b)
-    )
-    torch.testing.assert_close(
-        g.quat_to_rotmat(g.quat_conjugate(a)), g.quat_to_rotmat(a).transpose(-1, -2)
-    )
+    torch.testing.assert_close(g.quat_to_rotmat(g.quat_multiply(a, b)), g.quat_to_rotmat(a) @ g.quat_to_rotmat(b))
+    torch.testing.assert_close(g.quat_to_rotmat(g.quat_conjugate(a)), g.quat_to_rotmat(a).transpose(-1, -2))
     identity = torch.tensor([1.0, 0, 0, 0], dtype=F64).expand(3, 20, 4)
     torch.testing.assert_close(g.quat_multiply(a, g.quat_conjugate(a)), identity)
     # Broadcasting of leading dims.
@@ -208,9 +202,7 @@ def test_quat_multiply_and_conjugate_match_matrices():
 
 def test_quat_normalize():
     q = torch.tensor([[2.0, 0, 0, 0], [1.0, 1.0, 1.0, 1.0]], dtype=F64)
-    torch.testing.assert_close(
-        g.quat_normalize(q), torch.tensor([[1.0, 0, 0, 0], [0.5, 0.5, 0.5, 0.5]], dtype=F64)
-    )
+    torch.testing.assert_close(g.quat_normalize(q), torch.tensor([[1.0, 0, 0, 0], [0.5, 0.5, 0.5, 0.5]], dtype=F64))
 
 
 def test_release_round_trip():
@@ -238,9 +230,7 @@ def test_float32_and_shapes():
     assert q.dtype == torch.float32 and q.shape == (2, 3, 4, 4)
     assert g.quat_to_expmap(q).dtype == torch.float32
     assert g.rotmat_to_quat(g.quat_to_rotmat(q)).dtype == torch.float32
-    torch.testing.assert_close(
-        g.expmap_to_rotmat(r), g.expmap_to_rotmat(r.double()).float(), atol=1e-5, rtol=0
-    )
+    torch.testing.assert_close(g.expmap_to_rotmat(r), g.expmap_to_rotmat(r.double()).float(), atol=1e-5, rtol=0)
 
 
 # --------------------------------------------------------------------------
@@ -307,17 +297,13 @@ def test_gradcheck_conversions():
     R = g.expmap_to_rotmat(random_expmaps(4, seed=19, max_angle=3.0)).detach().requires_grad_()
     assert torch.autograd.gradcheck(g.rotmat_to_quat, (R,))
     assert torch.autograd.gradcheck(g.rotmat_to_euler, (R,))
-    frames = torch.cat(
-        (torch.zeros(2, 3, dtype=F64), random_expmaps(4, seed=20, max_angle=3.0).reshape(2, 6)), -1
-    )
+    frames = torch.cat((torch.zeros(2, 3, dtype=F64), random_expmaps(4, seed=20, max_angle=3.0).reshape(2, 6)), -1)
     assert torch.autograd.gradcheck(g.release_to_quat, (frames.requires_grad_(),))
 
 
 def test_gradients_finite_at_special_points():
     # Identity, exact gimbal lock and zero rotation: no NaN in the backward pass.
-    R = torch.cat(
-        (torch.eye(3, dtype=F64)[None], gimbal_rotmats(), rot_x(0.4)[None])
-    ).requires_grad_()
+    R = torch.cat((torch.eye(3, dtype=F64)[None], gimbal_rotmats(), rot_x(0.4)[None])).requires_grad_()
     g.rotmat_to_euler(R).sum().backward()
     assert torch.isfinite(R.grad).all()
     r = torch.zeros(2, 3, dtype=F64, requires_grad=True)

@@ -53,8 +53,13 @@ def test_the_checkout_is_found_in_the_working_directory_or_stochmotion_root(tmp_
 
 def _copy_checkout(target: Path) -> Path:
     """The working tree (what git tracks or would track), symbolic links kept as links."""
-    listed = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
-                            capture_output=True, text=True, check=True).stdout.split("\n")  # fmt: skip
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split("\n")
     for name in filter(None, listed):
         source, destination = ROOT / name, target / name
         if not (source.exists() or source.is_symlink()):
@@ -78,13 +83,20 @@ def test_a_non_editable_install_trains_evaluates_and_reports_from_a_checkout(tmp
     # .pth files (the editable install among them) are not processed in the new environment.
     ours = python("import sysconfig; print(sysconfig.get_paths()['purelib'])").stdout.strip()
     Path(site, "dependencies.pth").write_text(ours + "\n")
-    install = subprocess.run([bin_python, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                              str(checkout)], cwd=tmp_path, capture_output=True, text=True)  # fmt: skip
+    install = subprocess.run(
+        [bin_python, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", str(checkout)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
     assert install.returncode == 0, install.stderr[-2000:]
     shutil.rmtree(checkout / "build", ignore_errors=True)
     shutil.rmtree(checkout / "src" / "stochmotion.egg-info", ignore_errors=True)
-    where = python("import stochmotion, stochmotion.baselines.yan as y; print(stochmotion.__file__); print(y.__file__)",
-                   cwd=checkout, executable=bin_python)  # fmt: skip
+    where = python(
+        "import stochmotion, stochmotion.baselines.yan as y; print(stochmotion.__file__); print(y.__file__)",
+        cwd=checkout,
+        executable=bin_python,
+    )
     assert where.returncode == 0, where.stderr
     assert all(line.startswith(site) for line in where.stdout.split()), where.stdout  # the installed copy
 
@@ -92,11 +104,20 @@ def test_a_non_editable_install_trains_evaluates_and_reports_from_a_checkout(tmp
     env.pop("STOCHMOTION_ROOT", None)
     run = tmp_path / "runs" / "yan"
     steps = [
-        ["train.py", "experiment=smoke", "conditioning=yan", f"hydra.run.dir={run}", "model.hidden_size=16",
-         "trainer.max_epochs=2", "data.windows_per_epoch=64", "data.val_windows=32", "trainer.enable_progress_bar=false"],
+        [
+            "train.py",
+            "experiment=smoke",
+            "conditioning=yan",
+            f"hydra.run.dir={run}",
+            "model.hidden_size=16",
+            "trainer.max_epochs=2",
+            "data.windows_per_epoch=64",
+            "data.val_windows=32",
+            "trainer.enable_progress_bar=false",
+        ],
         ["evaluate.py", f"run_dir={run}", "inception=false", "quality=false", "k=5", "n_conditions=8"],
         ["-m", "stochmotion.reports", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "reports")],
-    ]  # fmt: skip
+    ]
     for step in steps:
         done = subprocess.run([bin_python, *step], cwd=checkout, env=env, capture_output=True, text=True)
         assert done.returncode == 0, f"{step[0]}: {done.stderr[-3000:]}"
@@ -147,8 +168,13 @@ def test_a_run_saved_before_the_modules_moved_still_resumes_with_its_callbacks_a
     }
     OmegaConf.save(OmegaConf.create(saved), run / "config.yaml")
     cfg = load_run_config(run)
-    targets = [cfg.callbacks.RNGState._target_, cfg.callbacks.FiniteGuard._target_, cfg.logger.csv._target_,
-               cfg.curves._target_, cfg.conditioning._target_]  # fmt: skip
+    targets = [
+        cfg.callbacks.RNGState._target_,
+        cfg.callbacks.FiniteGuard._target_,
+        cfg.logger.csv._target_,
+        cfg.curves._target_,
+        cfg.conditioning._target_,
+    ]
     for target in targets:
         get_class(target)  # each names a class that exists
         assert not any(target.startswith(old) for old in MOVED_TARGETS)

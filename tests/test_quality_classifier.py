@@ -18,9 +18,7 @@ CONFIG = qc.QualityClassifierConfig(hidden_size=32, epochs=8, batch_size=32)
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-def motions(
-    n: int, seed: int, offset: float = 0.0, n_frames: int = 12, n_features: int = 6
-) -> torch.Tensor:
+def motions(n: int, seed: int, offset: float = 0.0, n_frames: int = 12, n_features: int = 6) -> torch.Tensor:
     """Random-walk sequences (n, T, D), shifted by `offset`."""
     generator = torch.Generator().manual_seed(seed)
     return 0.1 * torch.randn(n, n_frames, n_features, generator=generator).cumsum(1) + offset
@@ -29,9 +27,7 @@ def motions(
 def test_separable_generated_motions_are_found():
     real = motions(300, seed=1)
     generated = [motions(100, seed=2, offset=3.0), motions(200, seed=3, offset=3.0)]
-    classifier, metadata = qc.train_quality_classifier(
-        real, generated, seed=0, config=CONFIG, progress=False
-    )
+    classifier, metadata = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
     assert metadata["held_out_accuracy"] > 0.97
     assert metadata["quality"] == pytest.approx(1 - metadata["held_out_accuracy"])
     assert metadata["n_real"] == metadata["n_generated"] == 300
@@ -45,9 +41,7 @@ def test_separable_generated_motions_are_found():
 
 def test_same_distribution_is_near_chance():
     real, generated = motions(300, seed=1), motions(300, seed=2)
-    _, metadata = qc.train_quality_classifier(
-        real, generated, seed=0, config=CONFIG, progress=False
-    )
+    _, metadata = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
     assert abs(metadata["held_out_accuracy"] - 0.5) < 0.15
 
 
@@ -59,9 +53,7 @@ def test_unbalanced_or_mismatched_inputs_raise():
     with pytest.raises(ValueError, match="different shapes"):
         qc.concatenate_generated([motions(5, 1), motions(5, 2, n_features=3)])
     with pytest.raises(ValueError, match="held_out_fraction"):
-        qc.train_quality_classifier(
-            motions(10, 1), motions(10, 2), held_out_fraction=1.0, progress=False
-        )
+        qc.train_quality_classifier(motions(10, 1), motions(10, 2), held_out_fraction=1.0, progress=False)
     with pytest.raises(ValueError, match="names"):
         qc.concatenate_generated([motions(5, 1)], names=["a", "b"])
 
@@ -100,8 +92,9 @@ def test_folds_hold_out_every_motion_once_and_no_group_on_both_sides():
         qsplits.fold_splits(labels, groups, 21, seed=0)
 
     real, generated = motions(90, seed=1), motions(90, seed=2, offset=3.0)
-    _, metadata = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, folds=3,
-                                              groups=torch.arange(180) % 30, progress=False)  # fmt: skip
+    _, metadata = qc.train_quality_classifier(
+        real, generated, seed=0, config=CONFIG, folds=3, groups=torch.arange(180) % 30, progress=False
+    )
     assert metadata["n_held_out"] == 180 and len(metadata["folds"]) == 3
     assert sum(f["n_held_out"] for f in metadata["folds"]) == 180
     assert metadata["held_out_accuracy"] > 0.97 and "3 folds" in metadata["held_out_split"]
@@ -121,9 +114,17 @@ def test_quaternions_are_read_through_the_evaluator_input():
         qc.motion_features(quat)
     with pytest.raises(ValueError, match="need inputs=EvaluatorInput"):
         qc.train_quality_classifier(quat, flipped, config=CONFIG, progress=False)
-    _, metadata = qc.train_quality_classifier(quat, flipped, config=qc.QualityClassifierConfig(hidden_size=4, epochs=1),
-                                              inputs=inputs, held_out_fraction=0.5, progress=False)  # fmt: skip
-    assert metadata["input"]["joints"] == list(inputs.joints) and metadata["input"]["features_per_frame"] == 6 * len(inputs.joints)
+    _, metadata = qc.train_quality_classifier(
+        quat,
+        flipped,
+        config=qc.QualityClassifierConfig(hidden_size=4, epochs=1),
+        inputs=inputs,
+        held_out_fraction=0.5,
+        progress=False,
+    )
+    assert metadata["input"]["joints"] == list(inputs.joints) and metadata["input"]["features_per_frame"] == 6 * len(
+        inputs.joints
+    )
 
 
 def test_output_folder_and_reload(tmp_path):
@@ -156,29 +157,58 @@ def test_cli(tmp_path, capsys):
     np.save(tmp_path / "step1.npy", generated[:20].numpy())
     torch.save({"samples": generated[20:]}, tmp_path / "step2.pt")
     out = tmp_path / "out"
-    argv = ["--real", str(tmp_path / "real.pt"), "--generated", str(tmp_path / "step1.npy"),
-            str(tmp_path / "step2.pt"), "--out", str(out), "--epochs", "2"]  # fmt: skip
+    argv = [
+        "--real",
+        str(tmp_path / "real.pt"),
+        "--generated",
+        str(tmp_path / "step1.npy"),
+        str(tmp_path / "step2.pt"),
+        "--out",
+        str(out),
+        "--epochs",
+        "2",
+    ]
     assert cli.quality_main(argv) == 0
     printed = capsys.readouterr().out
     assert "held-out accuracy" in printed and str(out / "metadata.json") in printed
     counts = json.loads((out / "metadata.json").read_text())["generated_per_checkpoint"]
     assert [(c["name"], c["count"]) for c in counts] == [("step1", 20), ("step2", 20)]
     assert cli.quality_main(argv) == 1 and "already exists" in capsys.readouterr().err
-    assert cli.quality_main(["--real", str(tmp_path / "missing.pt"), "--generated", str(tmp_path / "step1.npy"),
-                    "--out", str(tmp_path / "o2")]) == 1  # fmt: skip
+    assert (
+        cli.quality_main(
+            [
+                "--real",
+                str(tmp_path / "missing.pt"),
+                "--generated",
+                str(tmp_path / "step1.npy"),
+                "--out",
+                str(tmp_path / "o2"),
+            ]
+        )
+        == 1
+    )
     assert "no such file" in capsys.readouterr().err
     np.save(tmp_path / "quat.npy", torch.nn.functional.normalize(torch.randn(4, 6, 32, 4), dim=-1).numpy())
-    assert cli.quality_main(["--real", str(tmp_path / "quat.npy"), "--generated", str(tmp_path / "quat.npy"),
-                    "--out", str(tmp_path / "o3")]) == 1  # fmt: skip
+    assert (
+        cli.quality_main(
+            [
+                "--real",
+                str(tmp_path / "quat.npy"),
+                "--generated",
+                str(tmp_path / "quat.npy"),
+                "--out",
+                str(tmp_path / "o3"),
+            ]
+        )
+        == 1
+    )
     assert "need inputs=EvaluatorInput" in capsys.readouterr().err
 
 
 def test_real_motions_from_a_data_module():
     from stochmotion.data.datamodule import MotionDataModule
 
-    datamodule = MotionDataModule(
-        dataset="synthetic", synthetic={"n_train": 30, "n_val": 10, "n_test": 10}
-    )
+    datamodule = MotionDataModule(dataset="synthetic", synthetic={"n_train": 30, "n_val": 10, "n_test": 10})
     real = qc.real_motions(datamodule, 20, 60, seed=0)
     assert real.shape == (20, 60, 32, 4)
     assert torch.equal(real, qc.real_motions(datamodule, 20, 60, seed=0))

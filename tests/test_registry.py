@@ -56,7 +56,10 @@ def test_report_block_is_checked_and_never_reaches_the_class(tmp_path):
     assert methods.rows_of("table1", tmp_path / "conf") == ("a",)
     assert methods.references_of("table1", tmp_path / "conf") == ("c",)
     assert methods.schemes(conf=tmp_path / "conf") == ("a", "b") and methods.baselines(conf=tmp_path / "conf") == ("c",)
-    assert methods.strip_report({"_target_": "x.A", "report": {"label": "A"}, "alpha": 0.5}) == {"_target_": "x.A", "alpha": 0.5}
+    assert methods.strip_report({"_target_": "x.A", "report": {"label": "A"}, "alpha": 0.5}) == {
+        "_target_": "x.A",
+        "alpha": 0.5,
+    }
 
     bad = write_conf(tmp_path, "conditioning", "d", "_target_: x.D\nreport:\n  rows: table1\n")
     with pytest.raises(ValueError, match=rf"{bad}: `report.rows` must be a list"):
@@ -95,11 +98,22 @@ class ScaledNoise(Conditioning):
         return self._perturb(h_t.unsqueeze(1).expand(-1, k, -1))
 '''
 
-SMOKE = ("experiment=smoke", "data.n_predicted=8", "data.batch_size=16", "data.windows_per_epoch=32",
-         "data.val_windows=16", "model.hidden_size=16", "trainer.max_epochs=2", "trainer.enable_progress_bar=false",
-         "trainer.enable_model_summary=false", "callbacks.periodic_checkpoint.every_n_train_steps=2",
-         "callbacks=[default,training_curves]", "callbacks.training_curves.every_n_train_steps=2",
-         "callbacks.training_curves.n_conditions=4", "callbacks.training_curves.k=3")  # fmt: skip
+SMOKE = (
+    "experiment=smoke",
+    "data.n_predicted=8",
+    "data.batch_size=16",
+    "data.windows_per_epoch=32",
+    "data.val_windows=16",
+    "model.hidden_size=16",
+    "trainer.max_epochs=2",
+    "trainer.enable_progress_bar=false",
+    "trainer.enable_model_summary=false",
+    "callbacks.periodic_checkpoint.every_n_train_steps=2",
+    "callbacks=[default,training_curves]",
+    "callbacks.training_curves.every_n_train_steps=2",
+    "callbacks.training_curves.n_conditions=4",
+    "callbacks.training_curves.k=3",
+)
 
 
 def test_a_scheme_added_as_two_files_trains_and_joins_sweeps_tables_and_figures(tmp_path):
@@ -108,20 +122,43 @@ def test_a_scheme_added_as_two_files_trains_and_joins_sweeps_tables_and_figures(
     module, config = ROOT / "baselines" / f"{name}.py", CONF / "conditioning" / f"{name}.yaml"
     label = f"Scaled noise {name[-8:]}"
     env = {**os.environ, "WANDB_MODE": "disabled", "PYTHONWARNINGS": "ignore"}
-    run = lambda *command: subprocess.run([sys.executable, *command], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)  # noqa: E731
+
+    def run(*command: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, *command], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+        )
+
     try:
         module.write_text(SCHEME)
-        config.write_text(f"_target_: stochmotion.baselines.{name}.ScaledNoise\nreport:\n  label: {label}\n"
-                          f'  colour: "#8c564b"\n  order: 50\n  rows: [table1]\n  figures: [fig5, fig6]\n')  # fmt: skip
+        config.write_text(
+            f"_target_: stochmotion.baselines.{name}.ScaledNoise\nreport:\n  label: {label}\n"
+            f'  colour: "#8c564b"\n  order: 50\n  rows: [table1]\n  figures: [fig5, fig6]\n'
+        )
         # Table 1 has Human3.6M and CMU columns: a small Human3.6M release (tests/conftest.py).
         release = write_release(tmp_path / "h36m", small_h36m_files(), as_zip=True, prefix="h3.6m/dataset/")
         run_dir = tmp_path / "runs" / "h36m_run"
-        trained = run("train.py", f"conditioning={name}", "data=h36m", f"data.source={release}", "data.val_subjects=[11]", *SMOKE,
-                      f"hydra.run.dir={run_dir}", f"paths.cache_dir={tmp_path / 'cache'}")  # fmt: skip
+        trained = run(
+            "train.py",
+            f"conditioning={name}",
+            "data=h36m",
+            f"data.source={release}",
+            "data.val_subjects=[11]",
+            *SMOKE,
+            f"hydra.run.dir={run_dir}",
+            f"paths.cache_dir={tmp_path / 'cache'}",
+        )
         assert trained.returncode == 0, trained.stderr[-3000:]
         assert (run_dir / "curves.csv").is_file() and (run_dir / "checkpoints" / "last.ckpt").is_file()
-        evaluated = run("evaluate.py", f"run_dir={run_dir}", "k=3", "n_conditions=4", "euler_k=3", "inception=false",
-                        "quality=false", f"paths.cache_dir={tmp_path / 'cache'}")  # fmt: skip
+        evaluated = run(
+            "evaluate.py",
+            f"run_dir={run_dir}",
+            "k=3",
+            "n_conditions=4",
+            "euler_k=3",
+            "inception=false",
+            "quality=false",
+            f"paths.cache_dir={tmp_path / 'cache'}",
+        )
         assert evaluated.returncode == 0, evaluated.stderr[-3000:]
 
         listed = run("-m", "stochmotion.reports.sweeps", "table1", "--scale", "smoke", "--dry-run")

@@ -25,23 +25,55 @@ PAPER_TABLES = ROOT / ".." / "shared" / "literature" / "mixmatch_cvpr2020.csv"  
 
 
 def eval_metrics(method: str, dataset: str, **values) -> dict:
-    metrics = {"method": method, "dataset": dataset, "k": 50, "n_conditions": 50, "diversity": 1.0, "quality": 0.4,
-               "inception_score": {"mean": 2.0, "std": 0.1}, "elbo": 100.0, "kl_test": 3.0, "kl_train_final": 2.5,
-               "euler_error": {"walking": EULER}, "notes": {}}  # fmt: skip
+    metrics = {
+        "method": method,
+        "dataset": dataset,
+        "k": 50,
+        "n_conditions": 50,
+        "diversity": 1.0,
+        "quality": 0.4,
+        "inception_score": {"mean": 2.0, "std": 0.1},
+        "elbo": 100.0,
+        "kl_test": 3.0,
+        "kl_train_final": 2.5,
+        "euler_error": {"walking": EULER},
+        "notes": {},
+    }
     metrics.update(values)
     return metrics
 
 
-def fake_run(root: Path, name: str, method: str, dataset: str, seed: int, setting: str = "cpu_small",
-             state: str = "evaluated", **values) -> Path:  # fmt: skip
+def fake_run(
+    root: Path,
+    name: str,
+    method: str,
+    dataset: str,
+    seed: int,
+    setting: str = "cpu_small",
+    state: str = "evaluated",
+    **values,
+) -> Path:
     """A training run directory as train.py and evaluate.py leave it (without checkpoints)."""
     run = root / name
     (run / ".hydra").mkdir(parents=True)
-    config = {"method": method, "seed": seed, "data": {"dataset": dataset}, "conditioning": {"_target_": "x.Y"}, "model": {}}
+    config = {
+        "method": method,
+        "seed": seed,
+        "data": {"dataset": dataset},
+        "conditioning": {"_target_": "x.Y"},
+        "model": {},
+    }
     (run / "config.yaml").write_text(yaml.safe_dump(config))
-    (run / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump({"hydra": {"runtime": {"choices": {"experiment": setting}}}}))
+    (run / ".hydra" / "hydra.yaml").write_text(
+        yaml.safe_dump({"hydra": {"runtime": {"choices": {"experiment": setting}}}})
+    )
     if state == "failed":
-        failure = {"job": name, "overrides": [f"conditioning={method}"], "error": "RuntimeError: boom", "traceback": "..."}
+        failure = {
+            "job": name,
+            "overrides": [f"conditioning={method}"],
+            "error": "RuntimeError: boom",
+            "traceback": "...",
+        }
         (run / "failure.json").write_text(json.dumps(failure))
         return run
     if state == "incomplete":
@@ -58,8 +90,15 @@ def runs(tmp_path) -> Path:
     root = tmp_path / "runs"
     for seed, diversity in enumerate((1.0, 2.0, 3.0)):
         fake_run(root, f"h36m_mixmatch_seed{seed}", "mixmatch", "h36m", seed, diversity=diversity)
-    fake_run(root, "cmu_mixmatch_seed0", "mixmatch", "cmu", 0, quality=None,
-             notes={"quality": "not computed (quality=false)"})  # fmt: skip
+    fake_run(
+        root,
+        "cmu_mixmatch_seed0",
+        "mixmatch",
+        "cmu",
+        0,
+        quality=None,
+        notes={"quality": "not computed (quality=false)"},
+    )
     fake_run(root, "cmu_yan_seed0", "yan", "cmu", 0, state="failed")
     fake_run(root, "h36m_walker_seed0", "walker", "h36m", 0, state="trained")
     fake_run(root, "h36m_barsoum_seed0", "barsoum", "h36m", 0, state="incomplete")
@@ -67,8 +106,15 @@ def runs(tmp_path) -> Path:
     fake_run(root, "h36m_none_seed0", "none", "h36m", 0, euler_error={"walking": {k: v / 2 for k, v in EULER.items()}})
     # A job that failed before writing its config: only failure.json names it.
     (root / "early").mkdir()
-    (root / "early" / "failure.json").write_text(json.dumps(
-        {"job": "early", "overrides": ["data=cmu", "conditioning=walker", "seed=0", "experiment=cpu_small"], "error": "ValueError: bad"}))  # fmt: skip
+    (root / "early" / "failure.json").write_text(
+        json.dumps(
+            {
+                "job": "early",
+                "overrides": ["data=cmu", "conditioning=walker", "seed=0", "experiment=cpu_small"],
+                "error": "ValueError: bad",
+            }
+        )
+    )
     baseline = root / "h36m_zero_velocity"
     baseline.mkdir()
     (baseline / "metrics.json").write_text(json.dumps(eval_metrics("zero_velocity", "h36m", diversity=0.0)))
@@ -119,13 +165,21 @@ def test_existing_reports_are_kept_unless_forced(runs, tmp_path):
 def test_missing_failed_and_unevaluated_runs_are_marked_and_named_never_zero(runs, tmp_path):
     assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
     table = pd.read_csv(tmp_path / "out" / "table1.csv").set_index("method")
-    expected = {("yan", "cmu"): "failed", ("walker", "h36m"): "not evaluated", ("barsoum", "h36m"): "incomplete",
-                ("barsoum", "cmu"): "missing", ("walker", "cmu"): "failed", ("mixmatch", "cmu"): "ok"}  # fmt: skip
+    expected = {
+        ("yan", "cmu"): "failed",
+        ("walker", "h36m"): "not evaluated",
+        ("barsoum", "h36m"): "incomplete",
+        ("barsoum", "cmu"): "missing",
+        ("walker", "cmu"): "failed",
+        ("mixmatch", "cmu"): "ok",
+    }
     for (method, dataset), status in expected.items():
         assert table.loc[method, f"{dataset}/diversity/status"] == status, (method, dataset)
         if status != "ok":
             assert pd.isna(table.loc[method, f"{dataset}/diversity"])
-    assert table.loc["mixmatch", "cmu/quality/status"] == "unavailable" and pd.isna(table.loc["mixmatch", "cmu/quality"])
+    assert table.loc["mixmatch", "cmu/quality/status"] == "unavailable" and pd.isna(
+        table.loc["mixmatch", "cmu/quality"]
+    )
     notes = (tmp_path / "out" / "table1.md").read_text()
     assert "cmu_yan_seed0" in notes and "RuntimeError: boom" in notes
     assert "early" in notes and "ValueError: bad" in notes  # identified from failure.json alone
@@ -146,12 +200,17 @@ def test_table3_puts_computed_rows_beside_reported_ones_with_citations(runs, tmp
         "table3,h36m,Residual sup.,walking,80,0.28,A. Author. A paper. 2017,Table 9,\n"
         "table3,h36m,Residual sup.,walking,160,oops,A. Author. A paper. 2017,Table 9,\n"
     )
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)]) == 0
+    assert (
+        main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)])
+        == 0
+    )
     table = pd.read_csv(tmp_path / "out" / "table3.csv").set_index("label")
     reported = table.loc["Residual sup."]
     assert reported["source"] == "reported" and reported["walking/80"] == pytest.approx(0.28)
     assert reported["walking/160/status"] == "not reported" and "A. Author. A paper. 2017, Table 9" in reported["notes"]
-    assert table.loc["Zero-velocity", "source"] == "computed" and table.loc["Zero-velocity", "walking/80"] == pytest.approx(0.394)
+    assert table.loc["Zero-velocity", "source"] == "computed" and table.loc[
+        "Zero-velocity", "walking/80"
+    ] == pytest.approx(0.394)
     assert table.loc["Deterministic GRU", "walking/80"] == pytest.approx(0.197)
     markdown = (tmp_path / "out" / "table3.md").read_text()
     assert "| Residual sup. (reported) [1] | 0.28 |" in markdown
@@ -167,11 +226,16 @@ def test_table1_takes_a_publication_s_numbers_beside_the_computed_rows(runs, tmp
         "table1,h36m,Mix-and-Match,,diversity,3.5,A. Author. The paper. 2020,Table 1,\n"
         "table1,cmu,Mix-and-Match,,kl_train_final,1.25,A. Author. The paper. 2020,Table 1,\n"
     )
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)]) == 0
+    assert (
+        main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)])
+        == 0
+    )
     table = pd.read_csv(tmp_path / "out" / "table1.csv")
     rows = table[table["label"] == "Mix-and-Match"].set_index("source")
     reported = rows.loc["reported"]
-    assert reported["h36m/diversity"] == pytest.approx(3.5) and rows.loc["computed", "h36m/diversity"] == pytest.approx(2.0)
+    assert reported["h36m/diversity"] == pytest.approx(3.5) and rows.loc["computed", "h36m/diversity"] == pytest.approx(
+        2.0
+    )
     assert reported["cmu/kl_train_final"] == pytest.approx(1.25) and reported["h36m/quality/status"] == "not reported"
     markdown = (tmp_path / "out" / "table1.md").read_text()
     assert "(reported) [1] | 3.5 |" in markdown and "A. Author. The paper. 2020, Table 1" in markdown
@@ -196,7 +260,9 @@ def test_tables_from_runs_name_their_sources_and_failures(tmp_path):
     runs = tmp_path / "runs"
     good = runs / "zv-h36m"
     good.mkdir(parents=True)
-    (good / "metrics.json").write_text(json.dumps({"method": "zero_velocity", "dataset": "h36m", "euler_error": {"walking": EULER}}))
+    (good / "metrics.json").write_text(
+        json.dumps({"method": "zero_velocity", "dataset": "h36m", "euler_error": {"walking": EULER}})
+    )
     (runs / "broken").mkdir()
     (runs / "broken" / "metrics.json").write_text('{"method": "yan", ')
 
@@ -261,7 +327,10 @@ def test_every_number_of_the_literature_file_is_shown_beside_the_computed_rows(r
 def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_zero_velocity_reprint():
     if not PAPER_TABLES.is_file():
         pytest.skip(f"{PAPER_TABLES} is absent: the paper's tables as read from it are not in this checkout")
-    ours = {(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e for e in read_entries(default_literature())}
+    ours = {
+        (e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e
+        for e in read_entries(default_literature())
+    }
     paper = read_entries(PAPER_TABLES)
     assert len(paper) > 300 and len(ours) == len(paper)  # nothing else: the original row replaces the reprint
     for e in paper:
@@ -270,7 +339,9 @@ def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_ze
         mine = ours[(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"])]
         assert float(mine["value"]) == float(e["value"]) and mine["source_table"] == e["source_table"], e
     reprint = {(e["action"], e["metric"]): e for e in paper if e["method"] == "Zero Velocity"}
-    original = {(e["action"], e["metric"]): e for e in read_entries(default_literature()) if e["method"] == "Zero-velocity"}
+    original = {
+        (e["action"], e["metric"]): e for e in read_entries(default_literature()) if e["method"] == "Zero-velocity"
+    }
     assert set(original) == set(reprint)
     differ = {k for k in reprint if float(reprint[k]["value"]) != float(original[k]["value"])}
     assert differ == {("walking", "160")} and "typo" in reprint[("walking", "160")]["note"]
@@ -280,7 +351,9 @@ def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_ze
 def test_one_zero_velocity_row_is_reported_martinez_s_with_its_walking_160_ms(runs, tmp_path):
     spec = zero_velocity_of_the_spec()
     assert {a for a, _ in spec} == {"walking", "eating", "smoking"} and len(spec) == 18
-    entries = [e for e in read_entries(default_literature()) if re.sub("[^a-z]", "", e["method"].lower()) == "zerovelocity"]
+    entries = [
+        e for e in read_entries(default_literature()) if re.sub("[^a-z]", "", e["method"].lower()) == "zerovelocity"
+    ]
     assert {(e["method"], e["citation"]) for e in entries} == {("Zero-velocity", entries[0]["citation"])}
     assert "Martinez" in entries[0]["citation"]
     by_cell = {(e["action"], e["metric"]): e for e in entries}
@@ -314,13 +387,22 @@ def test_tables_2_and_3_show_every_published_horizon_even_where_a_computed_row_l
         table = pd.read_csv(tmp_path / "out" / f"{name}.csv")
         for _, row in table[table["source"] == "reported"].iterrows():
             for action in ("walking", "eating", "smoking", "discussion"):
-                assert all(row[f"{action}/{ms}/status"] == "reported" for ms in HORIZONS_MS), (name, row["label"], action)
+                assert all(row[f"{action}/{ms}/status"] == "reported" for ms in HORIZONS_MS), (
+                    name,
+                    row["label"],
+                    action,
+                )
         mixmatch = table[(table["source"] == "computed") & (table["method"] == "mixmatch")].iloc[0]
         assert mixmatch["walking/400"] == pytest.approx(EULER["400"])
-        assert mixmatch["walking/1000/status"] == "unavailable" and "euler_error.walking.1000 is absent" in mixmatch["notes"]
+        assert (
+            mixmatch["walking/1000/status"] == "unavailable"
+            and "euler_error.walking.1000 is absent" in mixmatch["notes"]
+        )
         markdown = (tmp_path / "out" / f"{name}.md").read_text()
         published_row = markdown_cells(markdown, "Mix-and-Match (reported)")
-        assert all(published_row[f"{action} {ms}"][:1].isdigit() for action in ("walking", "discussion") for ms in HORIZONS_MS)
+        assert all(
+            published_row[f"{action} {ms}"][:1].isdigit() for action in ("walking", "discussion") for ms in HORIZONS_MS
+        )
         assert markdown_cells(markdown, "Mix-and-Match |")["walking 1000"].startswith("unavailable [")  # says why
 
 

@@ -138,9 +138,7 @@ def test_batching_over_leading_dims(skeleton):
     batched = skeleton.forward_kinematics(q, root)
     for a in range(2):
         for b in range(3):
-            torch.testing.assert_close(
-                batched[a, b], skeleton.forward_kinematics(q[a, b], root[a, b])
-            )
+            torch.testing.assert_close(batched[a, b], skeleton.forward_kinematics(q[a, b], root[a, b]))
     # Root positions translate every joint.
     torch.testing.assert_close(batched - root[..., None, :], skeleton.forward_kinematics(q))
 
@@ -170,9 +168,7 @@ def test_single_joint_rotation_moves_descendants():
 
 def test_chain_composition_row_vectors():
     # A three-joint chain checks R_world = R_local @ R_world_parent explicitly.
-    s = Skeleton(
-        "chain", (-1, 0, 1, 2), torch.tensor([[0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
-    )
+    s = Skeleton("chain", (-1, 0, 1, 2), torch.tensor([[0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]))
     q = random_quats((4,), seed=2)
     R = g.quat_to_rotmat(q)
     w0 = R[0]
@@ -192,9 +188,7 @@ def test_expmap_fk_matches_quaternion_fk(skeleton):
     gen = torch.Generator().manual_seed(3)
     frames = torch.randn(2, 5, 3 + 3 * J, generator=gen, dtype=F64)
     from_quats = skeleton.forward_kinematics(g.release_to_quat(frames))
-    torch.testing.assert_close(
-        skeleton.forward_kinematics_expmap(frames), from_quats, atol=1e-6, rtol=0
-    )
+    torch.testing.assert_close(skeleton.forward_kinematics_expmap(frames), from_quats, atol=1e-6, rtol=0)
     translated = skeleton.forward_kinematics_expmap(frames, use_root_translation=True)
     shift = frames[..., :3] * skeleton.translation_scale
     torch.testing.assert_close(translated, from_quats + shift[..., None, :], atol=1e-6, rtol=0)

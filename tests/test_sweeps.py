@@ -60,7 +60,10 @@ def test_every_sweep_expands_to_its_axes_and_every_job_composes(scale):
         for job in (jobs[0], jobs[-1]):
             cfg = compose_train(*job)
             overrides = dict(o.split("=", 1) for o in job[3:])
-            assert cfg.data.dataset == overrides["data"] and cfg.hydra.runtime.choices.conditioning == overrides["conditioning"]
+            assert (
+                cfg.data.dataset == overrides["data"]
+                and cfg.hydra.runtime.choices.conditioning == overrides["conditioning"]
+            )
             assert cfg.model.hidden_size == hidden and cfg.sweep.name == name
             if sweep.quality_curves:
                 curves = cfg.callbacks.training_curves
@@ -89,14 +92,21 @@ def test_makefile_targets_call_the_drivers():
         return done.stdout.replace("\\\n", " ")
 
     out = dry("sweep-table1", "SCALE=paper", "JOBS=4", "LAUNCHER=slurm", "SEEDS=0,1,2")
-    assert "-m stochmotion.reports.sweeps table1 --scale paper --jobs 4 --launcher slurm" in out and "--seeds 0,1,2" in out
-    assert "-m stochmotion.reports.sweeps table23 " in dry("sweep-table2") and "-m stochmotion.reports.sweeps fig56 " in dry("sweep-fig56")
+    assert (
+        "-m stochmotion.reports.sweeps table1 --scale paper --jobs 4 --launcher slurm" in out and "--seeds 0,1,2" in out
+    )
+    assert "-m stochmotion.reports.sweeps table23 " in dry(
+        "sweep-table2"
+    ) and "-m stochmotion.reports.sweeps fig56 " in dry("sweep-fig56")
     assert "--dataset all" in dry("reproduce-cpu") and "--dataset cmu" in dry("reproduce-cpu", "DATASET=cmu")
     assert "-m stochmotion.reports --runs r --out o" in dry("tables", "RUNS=r", "OUT=o")
 
 
 def test_driver_prints_every_step_of_a_sweep(capsys, tmp_path):
-    assert main(["table23", "--scale", "smoke", "--dry-run", "--runs", str(tmp_path / "r"), "--out", str(tmp_path / "o")]) == 0
+    assert (
+        main(["table23", "--scale", "smoke", "--dry-run", "--runs", str(tmp_path / "r"), "--out", str(tmp_path / "o")])
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "train.py -m" in printed and "+sweeps=table23" in printed and "experiment=smoke" in printed
     assert "evaluate.py baseline=zero_velocity data=h36m" in printed and "-m stochmotion.reports" in printed
@@ -111,9 +121,19 @@ def release(tmp_path_factory) -> Path:
 
 def test_a_multirun_sweeps_seeds_into_named_run_directories(release, tmp_path):
     sweep_dir = tmp_path / "table1"
-    command = train_command(load_sweep("table1"), SCALES["smoke"], "0,1", sweep_dir,
-                            overrides=["data=h36m", "conditioning=mixmatch", f"data.source={release}", "data.val_subjects=[11]",
-                                       f"paths.cache_dir={tmp_path / 'cache'}"])  # fmt: skip
+    command = train_command(
+        load_sweep("table1"),
+        SCALES["smoke"],
+        "0,1",
+        sweep_dir,
+        overrides=[
+            "data=h36m",
+            "conditioning=mixmatch",
+            f"data.source={release}",
+            "data.val_subjects=[11]",
+            f"paths.cache_dir={tmp_path / 'cache'}",
+        ],
+    )
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
     runs = training_runs(sweep_dir)
@@ -124,10 +144,28 @@ def test_a_multirun_sweeps_seeds_into_named_run_directories(release, tmp_path):
 
 
 def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, tmp_path):
-    args = ["--scale", "smoke", "--dataset", "h36m", "--methods", "none", "--source", f"h36m={release}",
-            "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out"),
-            "--train-arg", f"data.cache_dir={tmp_path / 'cache'}", "--train-arg=data.val_subjects=[11]", "--eval-arg", f"data.cache_dir={tmp_path / 'cache'}"]  # fmt: skip
-    done = subprocess.run([sys.executable, "-m", "stochmotion.reports.reproduce", *args], cwd=ROOT, capture_output=True, text=True)
+    args = [
+        "--scale",
+        "smoke",
+        "--dataset",
+        "h36m",
+        "--methods",
+        "none",
+        "--source",
+        f"h36m={release}",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--out",
+        str(tmp_path / "out"),
+        "--train-arg",
+        f"data.cache_dir={tmp_path / 'cache'}",
+        "--train-arg=data.val_subjects=[11]",
+        "--eval-arg",
+        f"data.cache_dir={tmp_path / 'cache'}",
+    ]
+    done = subprocess.run(
+        [sys.executable, "-m", "stochmotion.reports.reproduce", *args], cwd=ROOT, capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     run = reproduce.run_dir(tmp_path / "runs", "h36m", "none", 0)
     assert (run / "eval" / "metrics.json").is_file()
@@ -141,7 +179,9 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert len(record["invocations"]) == 2 and record["invocations"][0]["git"]["commit"]
     assert set(record["wall_s"]["per_method"]["h36m/none"]) == {"train", "evaluate"}
     text = (tmp_path / "out" / "REPRODUCTION.md").read_text()
-    assert "stochmotion.reports.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
+    assert (
+        "stochmotion.reports.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
+    )
     assert "min from start to end" in text and "steps of parallel jobs overlap" in text
     assert f"{ROOT}/" not in text and f"`{tmp_path / 'runs'}`" in text  # paths below the repository shown relative
     table = (tmp_path / "out" / "table3.md").read_text()
@@ -174,8 +214,19 @@ def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(t
 
 
 def test_one_setting_of_a_scale_trains_and_reports_alone_into_its_own_folder(tmp_path, capsys):
-    args = ["--scale", "cpu_long", "--dataset", "h36m", "--methods", "yan,mixmatch", "--runs", str(tmp_path / "runs"),
-            "--out", str(tmp_path / "out"), "--dry-run"]  # fmt: skip
+    args = [
+        "--scale",
+        "cpu_long",
+        "--dataset",
+        "h36m",
+        "--methods",
+        "yan,mixmatch",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--out",
+        str(tmp_path / "out"),
+        "--dry-run",
+    ]
     assert reproduce.main([*args, "--settings", "cpu_long_short_tf"]) == 0
     printed = capsys.readouterr().out.splitlines()
     trained = [line for line in printed if " train.py " in line]
@@ -184,15 +235,29 @@ def test_one_setting_of_a_scale_trains_and_reports_alone_into_its_own_folder(tmp
     assert "--setting cpu_long_short_tf" in report
     assert reproduce.main([*args, "--settings", "cpu_small"]) == 2  # not a setting of cpu_long
     assert "has cpu_long, cpu_long_short_tf" in capsys.readouterr().err
-    default_out = reproduce.main(["--scale", "cpu_long", "--dataset", "h36m", "--methods", "yan", "--dry-run",
-                                  "--runs", str(tmp_path / "runs"), "--settings", "cpu_long"])  # fmt: skip
+    default_out = reproduce.main(
+        [
+            "--scale",
+            "cpu_long",
+            "--dataset",
+            "h36m",
+            "--methods",
+            "yan",
+            "--dry-run",
+            "--runs",
+            str(tmp_path / "runs"),
+            "--settings",
+            "cpu_long",
+        ]
+    )
     assert default_out == 0 and f"--out {ROOT / 'reports' / 'cpu_long' / 'cpu_long'}" in capsys.readouterr().out
 
 
 def test_make_reproduce_cpu_long_trains_both_methods_unless_told_otherwise():
     def dry(*variables: str) -> str:
-        return subprocess.run(["make", "-n", "reproduce-cpu-long", *variables], cwd=ROOT, capture_output=True,
-                              text=True, check=True).stdout  # fmt: skip
+        return subprocess.run(
+            ["make", "-n", "reproduce-cpu-long", *variables], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout
 
     assert "--methods yan,mixmatch " in dry() and "--out reports/cpu_long " in dry()
     assert "--methods yan,walker " in dry("METHODS=yan,walker")

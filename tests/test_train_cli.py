@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import TINY_TRAIN
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
@@ -25,21 +26,7 @@ os.environ["WANDB_MODE"] = "disabled"
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMES = methods.schemes(conf=ROOT / "conf")  # every conf/conditioning/*.yaml
-TINY = (
-    "experiment=smoke",
-    "data.n_predicted=8",
-    "data.batch_size=16",
-    "data.windows_per_epoch=32",
-    "data.val_windows=16",
-    "data.synthetic.n_train=40",
-    "data.synthetic.n_val=8",
-    "data.synthetic.n_test=8",
-    "model.hidden_size=16",
-    "trainer.max_epochs=2",
-    "trainer.enable_progress_bar=false",
-    "trainer.enable_model_summary=false",
-    "callbacks.periodic_checkpoint.every_n_train_steps=2",
-)
+TINY = TINY_TRAIN
 
 
 def compose_train(run_dir: Path, *overrides: str, tiny: bool = True):
@@ -86,20 +73,27 @@ def test_each_scheme_trains_and_leaves_a_run_directory(trained):
     ]
     assert OmegaConf.load(run_dir / "config.yaml").seed == 0
     columns = set(read_csv(run_dir)[0])
-    expected = {"train/loss_step", "train/rot_step", "train/skl_step", "train/kl_step", "train/grad_norm",
-                "schedule/kl_weight", "schedule/p_tf", "val/elbo", "val/rot", "val/skl", "val/kl"}  # fmt: skip
+    expected = {
+        "train/loss_step",
+        "train/rot_step",
+        "train/skl_step",
+        "train/kl_step",
+        "train/grad_norm",
+        "schedule/kl_weight",
+        "schedule/p_tf",
+        "val/elbo",
+        "val/rot",
+        "val/skl",
+        "val/kl",
+    }
     assert expected <= columns
     assert ("schedule/curriculum_c" in columns) == (name in ("mixmatch", "yan"))
     saved = json.loads((run_dir / "metrics.json").read_text())
     assert saved == json.loads(json.dumps(metrics))
-    assert {"val/elbo", "val/rot", "val/skl", "val/kl", "kl_train_final", "best_checkpoint"} <= set(
-        saved
-    )
+    assert {"val/elbo", "val/rot", "val/skl", "val/kl", "kl_train_final", "best_checkpoint"} <= set(saved)
     if name in ("barsoum", "none"):
         assert saved["kl_train_final"] == 0.0 and saved["val/kl"] == 0.0
-        assert all(
-            float(r["train/kl_step"]) == 0.0 for r in read_csv(run_dir) if r["train/kl_step"]
-        )
+        assert all(float(r["train/kl_step"]) == 0.0 for r in read_csv(run_dir) if r["train/kl_step"])
     else:
         assert saved["kl_train_final"] > 0.0
 
@@ -136,9 +130,7 @@ def test_resume_restores_every_schedule_and_continues_in_place(tmp_path):
     assert resumed["global_step"] == straight["global_step"] == 4
     for key in ("val/elbo", "kl_train_final"):  # same weights, RNG and schedules
         assert resumed[key] == pytest.approx(straight[key], rel=1e-5)
-    assert schedule_rows(interrupted) == schedule_rows(
-        tmp_path / "straight"
-    )  # the log is appended to
+    assert schedule_rows(interrupted) == schedule_rows(tmp_path / "straight")  # the log is appended to
     assert load_run_config(interrupted, ["trainer.max_epochs=5"]).trainer.max_epochs == 5
     with pytest.raises(ValueError, match="config group"):
         load_run_config(interrupted, ["conditioning=yan"])
@@ -176,12 +168,19 @@ def test_mixmatch_uses_its_noise_and_the_deterministic_model_cannot(tmp_path):
     spreads = {}
     for name in ("mixmatch", "none"):
         cfg = compose_train(
-            tmp_path / name, f"conditioning={name}", "trainer.max_epochs=-1", "trainer.max_steps=300",
-            "data.windows_per_epoch=800", "trainer.check_val_every_n_epoch=10", "trainer.log_every_n_steps=50",
+            tmp_path / name,
+            f"conditioning={name}",
+            "trainer.max_epochs=-1",
+            "trainer.max_steps=300",
+            "data.windows_per_epoch=800",
+            "trainer.check_val_every_n_epoch=10",
+            "trainer.log_every_n_steps=50",
             "callbacks.periodic_checkpoint.every_n_train_steps=1000",
-            "model.kl_annealing.midpoint=100", "model.kl_annealing.steepness=0.05", "model.curriculum.end_step=100",
+            "model.kl_annealing.midpoint=100",
+            "model.kl_annealing.steepness=0.05",
+            "model.curriculum.end_step=100",
             "trainer.max_time=null",  # 300 steps, not smoke's 90 s (a loaded machine may need longer)
-        )  # fmt: skip
+        )
         metrics, objects = train(cfg)
         assert metrics["global_step"] == 300
         model = objects["model"].eval()
@@ -228,9 +227,7 @@ def test_configs_for_experiments_loggers_trainers_and_launchers(tmp_path):
         assert type(instantiate(loggers[logger])).__name__ == kind
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         for launcher, target in (("local_parallel", "JoblibLauncher"), ("slurm", "SlurmLauncher")):
-            cfg = compose(
-                "train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True
-            )
+            cfg = compose("train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
             assert cfg.hydra.launcher._target_.endswith(target)
 
 
@@ -238,8 +235,14 @@ def test_train_py_runs_and_resumes_from_the_command_line(tmp_path):
     run_dir = tmp_path / "cli"
     command = [sys.executable, str(ROOT / "train.py")]
     env = {**os.environ, "WANDB_MODE": "disabled"}
-    first = subprocess.run([*command, *TINY, "trainer.max_epochs=1", "conditioning=walker", f"hydra.run.dir={run_dir}"],
-                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
+    first = subprocess.run(
+        [*command, *TINY, "trainer.max_epochs=1", "conditioning=walker", f"hydra.run.dir={run_dir}"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert first.returncode == 0, first.stderr[-3000:]
     assert json.loads((run_dir / "metrics.json").read_text())["global_step"] == 2
     assert load_run_config(run_dir).conditioning._target_.endswith("PoseConditionedNoise")

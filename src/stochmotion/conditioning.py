@@ -9,6 +9,8 @@ one subclass in one file plus one YAML in conf/conditioning/.
 Notation: B batch, K samples per condition, L hidden size, P pose size (J * 4).
 """
 
+import functools
+import operator
 from typing import NamedTuple
 
 import torch
@@ -56,7 +58,7 @@ def reparameterise(mu: Tensor, logvar: Tensor, eps: Tensor | None = None) -> Ten
 
 def weight_norm(*weights: Tensor) -> float:
     """Frobenius norm of several weight blocks taken together."""
-    return float(torch.sqrt(sum(w.detach().pow(2).sum() for w in weights)))
+    return float(torch.sqrt(functools.reduce(operator.add, (w.detach().pow(2).sum() for w in weights))))
 
 
 class Conditioning(nn.Module):

@@ -43,7 +43,8 @@ def user_error(error: BaseException) -> BaseException | None:
 
     if isinstance(error, InstantiationException) and error.__cause__ is not None:
         return user_error(error.__cause__)
-    if isinstance(error, (DataFormatError, DataSourceError, FileExistsError, FileNotFoundError, NonFiniteError,
-                          ProjectRootError)):  # fmt: skip
+    if isinstance(
+        error, (DataFormatError, DataSourceError, FileExistsError, FileNotFoundError, NonFiniteError, ProjectRootError)
+    ):
         return error
     return error if isinstance(error, ValueError) and raised_here(error) else None

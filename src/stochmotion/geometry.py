@@ -257,9 +257,7 @@ def quat_sign_continuity(q: torch.Tensor, dim: int) -> torch.Tensor:
     """
     _assert_last(q, 4, "quat_sign_continuity")
     dim = dim % q.ndim
-    assert dim != q.ndim - 1, (
-        "quat_sign_continuity: dim must be a time axis, not the quaternion axis"
-    )
+    assert dim != q.ndim - 1, "quat_sign_continuity: dim must be a time axis, not the quaternion axis"
     steps = q.shape[dim]
     if steps < 2:
         return q
@@ -303,9 +301,7 @@ def release_to_quat(frames: torch.Tensor) -> torch.Tensor:
         (..., J, 4) unit quaternions (w, x, y, z), not yet sign-continuous.
     """
     columns = frames.shape[-1]
-    assert columns > 3 and columns % 3 == 0, (
-        f"release_to_quat: expected (..., 3 + 3J), got {tuple(frames.shape)}"
-    )
+    assert columns > 3 and columns % 3 == 0, f"release_to_quat: expected (..., 3 + 3J), got {tuple(frames.shape)}"
     expmaps = frames[..., 3:].unflatten(-1, ((columns - 3) // 3, 3))  # (..., J, 3)
     return expmap_to_quat(expmaps)
 
@@ -319,9 +315,7 @@ def quat_to_release(q: torch.Tensor, root_translation: torch.Tensor | None = Non
     Returns:
         (..., 3 + 3J) release rows with shortest exp maps (|r| <= pi).
     """
-    assert q.ndim >= 2 and q.shape[-1] == 4, (
-        f"quat_to_release: expected (..., J, 4), got {tuple(q.shape)}"
-    )
+    assert q.ndim >= 2 and q.shape[-1] == 4, f"quat_to_release: expected (..., J, 4), got {tuple(q.shape)}"
     expmaps = quat_to_expmap(q).flatten(-2)  # (..., 3J)
     if root_translation is None:
         root_translation = expmaps.new_zeros(expmaps.shape[:-1] + (3,))

@@ -172,7 +172,11 @@ def schemes_resolver(*outputs: Any) -> str:
     """`${stochmotion_schemes:${sweep.tables},${sweep.figures}}`: a sweep's comma-separated axis."""
     flat: list[str] = []
     for output in outputs:
-        flat += [str(o) for o in output] if isinstance(output, (list, tuple)) or OmegaConf.is_list(output) else [str(output)]
+        flat += (
+            [str(o) for o in output]
+            if isinstance(output, (list, tuple)) or OmegaConf.is_list(output)
+            else [str(output)]
+        )
     found = schemes(flat)
     if not found:
         raise ValueError(f"no scheme of conf/conditioning has a `report:` entry for {flat}")

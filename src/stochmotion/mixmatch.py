@@ -72,6 +72,7 @@ class MixAndMatch(Conditioning):
 
     samples_index_sets = True  # evaluation may split diversity into noise vs index parts
     encodes_future = True  # the posterior reads h_future
+    c: Tensor  # the curriculum's c, a buffer (register_buffer)
 
     def __init__(
         self,
@@ -100,6 +101,7 @@ class MixAndMatch(Conditioning):
         self.encoder = nn.Sequential(  # VAE encoder: u (L) -> mu, log sigma^2 (latent_size each)
             nn.Linear(size, size), nn.ReLU(), nn.Linear(size, 2 * latent_size)
         )
+        self.latent_map: nn.Sequential | None
         if placement == "position":
             self.latent_map = nn.Sequential(nn.Linear(latent_size, size), nn.ReLU())  # g: z -> L values
             self.resblock = ResBlock2(size, size)  # v (L) -> r (L), read at I
@@ -125,7 +127,9 @@ class MixAndMatch(Conditioning):
             order = order.expand(n_sets, -1)
         return order[..., : self.n_sampled], order[..., self.n_sampled :]
 
-    def draw_indices(self, n_sets: int | None = None, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+    def draw_indices(
+        self, n_sets: int | None = None, generator: torch.Generator | None = None
+    ) -> tuple[Tensor, Tensor]:
         """Draw I under the current curriculum c: sorted (n,), (L - n,), or one per row with n_sets.
 
         generator: where the draw comes from (default: the global torch stream).
@@ -162,7 +166,8 @@ class MixAndMatch(Conditioning):
         v = self.noise_input(h_t, z, indices, complement)
         return self.decoder(self.merge_output(self.resblock(v), h_t, indices, complement))
 
-    def posterior(self, h_t: Tensor, h_future: Tensor) -> ConditioningOutput:
+    def posterior(self, h_t: Tensor, h_future: Tensor | None) -> ConditioningOutput:
+        assert h_future is not None, "Mix-and-Match reads the future encoding (encodes_future)"
         # One I for the whole mini-batch; under DDP the same on every rank (`shared_generator`).
         indices, complement = self.draw_indices(generator=self.shared_generator)
         self.last_indices = indices
@@ -172,9 +177,7 @@ class MixAndMatch(Conditioning):
         z = reparameterise(mu, logvar)
         return ConditioningOutput(self.decode(h_t, z, indices, complement), gaussian_kl(mu, logvar))
 
-    def prior(
-        self, h_t: Tensor, k: int, share_indices: bool = False, share_noise: bool = False
-    ) -> Tensor:
+    def prior(self, h_t: Tensor, k: int, share_indices: bool = False, share_noise: bool = False) -> Tensor:
         """(B, L) -> h_z (B, K, L). By default every sample has its own I and z.
 
         share_indices: one I per condition, only z varies across the K samples;
@@ -223,7 +226,9 @@ class MixAndMatch(Conditioning):
         if self.latent_map is None:
             noise = [w[:, complement] for w in weights]
         else:
-            w_g = self.latent_map[0].weight[complement]  # (L - n, latent_size)
+            g = self.latent_map[0]
+            assert isinstance(g, nn.Linear), g
+            w_g = g.weight[complement]  # (L - n, latent_size)
             noise = [w[:, complement] @ w_g for w in weights]
         return {
             "noise": weight_norm(*noise),

@@ -25,7 +25,7 @@ config's `_target_` (`conf/conditioning/*.yaml`).
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple, cast
 
 import hydra
 import lightning as L
@@ -34,9 +34,9 @@ from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from stochmotion.conditioning import Conditioning, weight_norm
-from stochmotion.methods import strip_report
 from stochmotion.data.constants import ConstantRotations
 from stochmotion.geometry import quat_normalize, quat_sign_aware_sq_error
+from stochmotion.methods import strip_report
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
 from stochmotion.skeleton import skeleton_for
 
@@ -50,11 +50,9 @@ class Samples(NamedTuple):
 
 
 def _plain(config: Mapping | None) -> dict:
-    return (
-        OmegaConf.to_container(config, resolve=True)
-        if isinstance(config, DictConfig)
-        else dict(config or {})
-    )
+    if isinstance(config, DictConfig):
+        return cast(dict, OmegaConf.to_container(config, resolve=True))
+    return dict(config or {})
 
 
 class Backbone(L.LightningModule):
@@ -81,6 +79,11 @@ class Backbone(L.LightningModule):
             equal the eager ones up to floating-point reassociation.
     """
 
+    # Buffers (register_buffer), derived from the hyper-parameters.
+    held_joints: Tensor  # (J,) bool
+    held_quaternions: Tensor  # (J, 4)
+    free_components: Tensor  # (J, 4)
+
     def __init__(
         self,
         conditioning: Mapping,
@@ -97,9 +100,7 @@ class Backbone(L.LightningModule):
         hold_constant: bool = True,
         compile: bool = False,
     ):
-        conditioning, kl_annealing, curriculum = map(
-            _plain, (conditioning, kl_annealing, curriculum)
-        )
+        conditioning, kl_annealing, curriculum = map(_plain, (conditioning, kl_annealing, curriculum))
         constants = _plain(constants) or None
         super().__init__()
         self.save_hyperparameters()
@@ -110,7 +111,8 @@ class Backbone(L.LightningModule):
         self.constants = ConstantRotations.from_dict(constants) if constants else None
         if self.constants is not None and self.constants.n_joints != self.n_joints:
             raise ValueError(
-                f"model.constants describe {self.constants.n_joints} joints; the {skeleton} skeleton has {self.n_joints}"
+                f"model.constants describe {self.constants.n_joints} joints; "
+                f"the {skeleton} skeleton has {self.n_joints}"
             )
         held = self.constants if (self.constants is not None and hold_constant) else ConstantRotations(self.n_joints)
         # Derived from the hyper-parameters, so not saved in the state dict (older checkpoints lack them).
@@ -146,20 +148,21 @@ class Backbone(L.LightningModule):
         it did)."""
         state = torch.load(checkpoint, map_location="cpu", weights_only=True, mmap=True)
         options = dict(state.get("hyper_parameters", {}).get("conditioning") or {})
-        scheme = hydra.utils.get_class(options["_target_"]) if "_target_" in options else Conditioning
+        scheme: type[Conditioning] = Conditioning
+        if "_target_" in options:
+            scheme = hydra.utils.get_class(options["_target_"])
         upgraded = scheme.upgrade_options(options, set(state.get("state_dict", {})))
-        extra = {"conditioning": upgraded} if upgraded != options else {}
+        extra: dict[str, Any] = {"conditioning": upgraded} if upgraded != options else {}
         return cls.load_from_checkpoint(checkpoint, map_location=map_location, **extra)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         """Refuse, in one line naming the options, a checkpoint that needs options this model lacks."""
-        options = dict(self.hparams.conditioning)
+        options = dict(self.hparams["conditioning"])
         upgraded = type(self.conditioning).upgrade_options(options, set(checkpoint.get("state_dict", {})))
         if upgraded != options:
             needed = " ".join(f"conditioning.{k}={v}" for k, v in upgraded.items() if options.get(k) != v)
             raise ValueError(
-                f"the checkpoint was written by an older version of {options.get('_target_')}; "
-                f"load it with {needed}"
+                f"the checkpoint was written by an older version of {options.get('_target_')}; load it with {needed}"
             )
 
     # ------------------------------------------------------------------ pieces
@@ -241,6 +244,7 @@ class Backbone(L.LightningModule):
         for k in range(steps):
             target = targets[:, k] if targets is not None else None  # (N, P)
             if self.conditioning.step_input_size:
+                assert noise is not None, "a scheme with a step input draws its step noise (decode)"
                 extra, step_kl = self.conditioning.step_input(x, target, noise[k])  # (N, D), (N,)
                 x_in, kl = torch.cat([x, extra], dim=-1), kl + step_kl
             else:
@@ -248,7 +252,11 @@ class Backbone(L.LightningModule):
             h = self.decoder(x_in, h)  # (N, L)
             pose = self.hold((x + self.pose_head(h)).view(n, self.n_joints, 4)).flatten(1)
             poses.append(pose)
-            x = pose if coins is None else torch.where(coins[k], target, pose)
+            if coins is None:
+                x = pose
+            else:
+                assert target is not None, "teacher-forcing coins come with the targets (decode)"
+                x = torch.where(coins[k], target, pose)
         return x, h, torch.stack(poses, dim=1), kl
 
     # ---------------------------------------------------------------- compiled path
@@ -300,7 +308,7 @@ class Backbone(L.LightningModule):
         return {"rot": terms["rot"].mean(), "skl": terms["skl"].mean(), "kl": kl.mean()}
 
     def reconstruction(self, terms: dict[str, Tensor]) -> Tensor:
-        return self.hparams.rot_weight * terms["rot"] + self.hparams.skl_weight * terms["skl"]
+        return self.hparams["rot_weight"] * terms["rot"] + self.hparams["skl_weight"] * terms["skl"]
 
     # ---------------------------------------------------------------- sampling
     @torch.no_grad()
@@ -311,13 +319,11 @@ class Backbone(L.LightningModule):
         share_indices / share_noise).
         """
         h_z = self.conditioning.prior(self.encode(self.past_encoder, observed), k, **prior_options)
-        assert h_z.shape == (observed.shape[0], k, self.hparams.hidden_size), h_z.shape
+        assert h_z.shape == (observed.shape[0], k, self.hparams["hidden_size"]), h_z.shape
         return h_z
 
     @torch.no_grad()
-    def sample(
-        self, observed: Tensor, k: int, steps: int | None = None, **prior_options
-    ) -> Samples:
+    def sample(self, observed: Tensor, k: int, steps: int | None = None, **prior_options) -> Samples:
         """K futures per condition, vectorised over K: (B, t, J, 4) -> Samples (B, K, T, J, 4|3)."""
         b, steps = observed.shape[0], steps or self.n_predicted
         h_z = self.initial_states(observed, k, **prior_options).flatten(0, 1)  # (B K, L)
@@ -364,25 +370,21 @@ class Backbone(L.LightningModule):
             batch_size=size,
         )
         schedules = {"p_tf": p_tf, "kl_weight": kl_weight, **self.conditioning.schedule_state()}
-        self.log_dict(
-            {f"schedule/{k}": float(v) for k, v in schedules.items()}, on_step=True, on_epoch=False
-        )
+        self.log_dict({f"schedule/{k}": float(v) for k, v in schedules.items()}, on_step=True, on_epoch=False)
         return loss
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
         """Posterior reconstruction, fully autoregressive; val/elbo = rot + skl + KL (lambda = 1)."""
         predicted, kl = self(batch["observed"], batch["future"], p_tf=0.0)
         terms = self.losses(predicted, batch["future"], kl)
-        options = dict(on_epoch=True, batch_size=len(batch["observed"]), sync_dist=True)
+        options: dict[str, Any] = dict(on_epoch=True, batch_size=len(batch["observed"]), sync_dist=True)
         self.log_dict({f"val/{k}": v for k, v in terms.items()}, **options)
         self.log("val/elbo", self.reconstruction(terms) + terms["kl"], prog_bar=True, **options)
 
     def on_before_optimizer_step(self, optimizer: torch.optim.Optimizer) -> None:
         """Log the gradient norm before clipping."""
         grads = [p.grad for p in self.parameters() if p.grad is not None]
-        self.log(
-            "train/grad_norm", torch.nn.utils.get_total_norm(grads), on_step=True, on_epoch=False
-        )
+        self.log("train/grad_norm", torch.nn.utils.get_total_norm(grads), on_step=True, on_epoch=False)
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+        return torch.optim.Adam(self.parameters(), lr=self.hparams["lr"])

@@ -16,7 +16,9 @@ nothing but call it. Importing this module registers them too.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from omegaconf import OmegaConf
 
@@ -46,7 +48,7 @@ def log_file(path: str) -> str:
     return on_rank_zero(path, os.devnull)
 
 
-RESOLVERS = {
+RESOLVERS: dict[str, Callable[..., Any]] = {
     "stochmotion_run_dir": run_dir,
     "stochmotion_eval_dir": eval_dir,
     "stochmotion_on_rank_zero": on_rank_zero,

@@ -127,13 +127,12 @@ class Skeleton:
                 world.append(local)
                 continue
             parent_world = world[p]
+            assert parent_world is not None, f"{self.name}: joint {p} is a parent, not a leaf"
             positions.append(vecmat(offsets[j], parent_world) + positions[p])
             world.append(matmat(local, parent_world) if has_children[j] else None)
         return torch.stack(positions, dim=-2)
 
-    def forward_kinematics(
-        self, rotations: torch.Tensor, root_positions: torch.Tensor | None = None
-    ) -> torch.Tensor:
+    def forward_kinematics(self, rotations: torch.Tensor, root_positions: torch.Tensor | None = None) -> torch.Tensor:
         """Joint positions from local unit quaternions (SPEC 2.3).
 
         Args:
@@ -147,9 +146,7 @@ class Skeleton:
         )
         return self.forward_kinematics_rotmat(quat_to_rotmat(rotations), root_positions)
 
-    def forward_kinematics_expmap(
-        self, frames: torch.Tensor, use_root_translation: bool = False
-    ) -> torch.Tensor:
+    def forward_kinematics_expmap(self, frames: torch.Tensor, use_root_translation: bool = False) -> torch.Tensor:
         """Joint positions from exp-map release rows (SPEC 2.1, 2.2, 2.3).
 
         Rotations go through `expmap_to_rotmat` (the SPEC's Rodrigues formula).
@@ -224,19 +221,73 @@ def _matmat_sum(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 # Human3.6M, SPEC 2.1: offsets in millimetres, stored in metres.
 _H36M_PARENTS = (
-    -1, 0, 1, 2, 3, 4, 0, 6, 7, 8, 9, 0, 11, 12, 13, 14,
-    12, 16, 17, 18, 19, 20, 19, 22, 12, 24, 25, 26, 27, 28, 27, 30,
-)  # fmt: skip
+    -1,
+    0,
+    1,
+    2,
+    3,
+    4,
+    0,
+    6,
+    7,
+    8,
+    9,
+    0,
+    11,
+    12,
+    13,
+    14,
+    12,
+    16,
+    17,
+    18,
+    19,
+    20,
+    19,
+    22,
+    12,
+    24,
+    25,
+    26,
+    27,
+    28,
+    27,
+    30,
+)
 _H36M_OFFSETS_MM = (
-    (0, 0, 0), (-132.948591, 0, 0), (0, -442.894612, 0), (0, -454.206447, 0),
-    (0, 0, 162.767078), (0, 0, 74.999437), (132.948826, 0, 0), (0, -442.894413, 0),
-    (0, -454.206590, 0), (0, 0, 162.767426), (0, 0, 74.999948), (0, 0.100000, 0),
-    (0, 233.383263, 0), (0, 257.077681, 0), (0, 121.134938, 0), (0, 115.002227, 0),
-    (0, 257.077681, 0), (0, 151.034226, 0), (0, 278.882773, 0), (0, 251.733451, 0),
-    (0, 0, 0), (0, 0, 99.999627), (0, 100.000188, 0), (0, 0, 0),
-    (0, 257.077681, 0), (0, 151.031437, 0), (0, 278.892924, 0), (0, 251.728680, 0),
-    (0, 0, 0), (0, 0, 99.999888), (0, 137.499922, 0), (0, 0, 0),
-)  # fmt: skip
+    (0, 0, 0),
+    (-132.948591, 0, 0),
+    (0, -442.894612, 0),
+    (0, -454.206447, 0),
+    (0, 0, 162.767078),
+    (0, 0, 74.999437),
+    (132.948826, 0, 0),
+    (0, -442.894413, 0),
+    (0, -454.206590, 0),
+    (0, 0, 162.767426),
+    (0, 0, 74.999948),
+    (0, 0.100000, 0),
+    (0, 233.383263, 0),
+    (0, 257.077681, 0),
+    (0, 121.134938, 0),
+    (0, 115.002227, 0),
+    (0, 257.077681, 0),
+    (0, 151.034226, 0),
+    (0, 278.882773, 0),
+    (0, 251.733451, 0),
+    (0, 0, 0),
+    (0, 0, 99.999627),
+    (0, 100.000188, 0),
+    (0, 0, 0),
+    (0, 257.077681, 0),
+    (0, 151.031437, 0),
+    (0, 278.892924, 0),
+    (0, 251.728680, 0),
+    (0, 0, 0),
+    (0, 0, 99.999888),
+    (0, 137.499922, 0),
+    (0, 0, 0),
+)
 
 H36M_SKELETON = Skeleton(
     name="h36m",
@@ -248,25 +299,89 @@ H36M_SKELETON = Skeleton(
 """Human3.6M skeleton, 32 joints (SPEC 2.1); offsets converted from mm to metres."""
 
 # The 17-joint layout of the position-based literature (SPEC 2.1, used by APD / ADE).
-H36M_POSITION_JOINTS: tuple[int, ...] = (0, 1, 2, 3, 6, 7, 8, 12, 13, 14, 15, 17, 18, 19, 25, 26, 27)  # fmt: skip
+H36M_POSITION_JOINTS: tuple[int, ...] = (0, 1, 2, 3, 6, 7, 8, 12, 13, 14, 15, 17, 18, 19, 25, 26, 27)
 
 # CMU Mocap, SPEC 2.2: raw offsets, times 70 for the skeleton's units.
 _CMU_PARENTS = (
-    -1, 0, 1, 2, 3, 4, 5, 0, 7, 8, 9, 10, 11, 0, 13, 14, 15, 16, 17, 18,
-    15, 20, 21, 22, 23, 24, 25, 23, 27, 15, 29, 30, 31, 32, 33, 34, 32, 36,
-)  # fmt: skip
+    -1,
+    0,
+    1,
+    2,
+    3,
+    4,
+    5,
+    0,
+    7,
+    8,
+    9,
+    10,
+    11,
+    0,
+    13,
+    14,
+    15,
+    16,
+    17,
+    18,
+    15,
+    20,
+    21,
+    22,
+    23,
+    24,
+    25,
+    23,
+    27,
+    15,
+    29,
+    30,
+    31,
+    32,
+    33,
+    34,
+    32,
+    36,
+)
 _CMU_OFFSETS_RAW = (
-    (0, 0, 0), (0, 0, 0), (1.65674, -1.80282, 0.62477), (2.5972, -7.13576, 0),
-    (2.49236, -6.8477, 0), (0.19704, -0.54136, 2.14581), (0, 0, 1.11249), (0, 0, 0),
-    (-1.6107, -1.80282, 0.62476), (-2.59502, -7.12977, 0), (-2.4678, -6.78024, 0),
-    (-0.23024, -0.63258, 2.13368), (0, 0, 1.11569), (0, 0, 0), (0.01961, 2.0545, -0.14112),
-    (0.01021, 2.06436, -0.05921), (0, 0, 0), (0.00713, 1.56711, 0.14968),
-    (0.03429, 1.56041, -0.10006), (0.01305, 1.6256, -0.05265), (0, 0, 0),
-    (3.54205, 0.90436, -0.17364), (4.86513, 0, 0), (3.35554, 0, 0), (0, 0, 0),
-    (0.66117, 0, 0), (0.53306, 0, 0), (0, 0, 0), (0.5412, 0, 0.5412), (0, 0, 0),
-    (-3.49802, 0.75994, -0.32616), (-5.02649, 0, 0), (-3.36431, 0, 0), (0, 0, 0),
-    (-0.73041, 0, 0), (-0.58887, 0, 0), (0, 0, 0), (-0.59786, 0, 0.59786),
-)  # fmt: skip
+    (0, 0, 0),
+    (0, 0, 0),
+    (1.65674, -1.80282, 0.62477),
+    (2.5972, -7.13576, 0),
+    (2.49236, -6.8477, 0),
+    (0.19704, -0.54136, 2.14581),
+    (0, 0, 1.11249),
+    (0, 0, 0),
+    (-1.6107, -1.80282, 0.62476),
+    (-2.59502, -7.12977, 0),
+    (-2.4678, -6.78024, 0),
+    (-0.23024, -0.63258, 2.13368),
+    (0, 0, 1.11569),
+    (0, 0, 0),
+    (0.01961, 2.0545, -0.14112),
+    (0.01021, 2.06436, -0.05921),
+    (0, 0, 0),
+    (0.00713, 1.56711, 0.14968),
+    (0.03429, 1.56041, -0.10006),
+    (0.01305, 1.6256, -0.05265),
+    (0, 0, 0),
+    (3.54205, 0.90436, -0.17364),
+    (4.86513, 0, 0),
+    (3.35554, 0, 0),
+    (0, 0, 0),
+    (0.66117, 0, 0),
+    (0.53306, 0, 0),
+    (0, 0, 0),
+    (0.5412, 0, 0.5412),
+    (0, 0, 0),
+    (-3.49802, 0.75994, -0.32616),
+    (-5.02649, 0, 0),
+    (-3.36431, 0, 0),
+    (0, 0, 0),
+    (-0.73041, 0, 0),
+    (-0.58887, 0, 0),
+    (0, 0, 0),
+    (-0.59786, 0, 0.59786),
+)
 # SPEC 2.2 says "multiply by 70 to get the skeleton's units" without naming
 # them; they are taken to be millimetres (a thigh of about 0.53 m), so one raw
 # unit is 0.07 m. The release's root position (columns 0-2) uses the same raw
@@ -293,6 +408,4 @@ def skeleton_for(name: str) -> Skeleton:
     try:
         return _SKELETONS[name.lower()]
     except KeyError:
-        raise ValueError(
-            f"unknown dataset {name!r}; expected one of {sorted(_SKELETONS)}"
-        ) from None
+        raise ValueError(f"unknown dataset {name!r}; expected one of {sorted(_SKELETONS)}") from None

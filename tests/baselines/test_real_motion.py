@@ -13,7 +13,11 @@ from stochmotion.evaluation.protocol import build_conditions
 
 @pytest.mark.parametrize("dataset", ["synthetic", "h36m"])
 def test_samples_are_the_true_futures_of_the_conditions(dataset, release_module):
-    module = release_module if dataset == "h36m" else MotionDataModule(dataset="synthetic", synthetic={"n_train": 20, "n_val": 5, "n_test": 12})
+    module = (
+        release_module
+        if dataset == "h36m"
+        else MotionDataModule(dataset="synthetic", synthetic={"n_train": 20, "n_val": 5, "n_test": 12})
+    )
     conditions = build_conditions(module, n_conditions=8, stride=7)
     samples = RealMotion(module).sample(conditions.obs_quat, 3, conditions.gt_quat.shape[1])
     assert samples.shape == (len(conditions.obs_quat), 3, *conditions.gt_quat.shape[1:])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,7 +20,9 @@ SMALL_SYNTHETIC = {"n_train": 200, "n_val": 40, "n_test": 40}
 
 
 def synthetic_module(**kwargs) -> MotionDataModule:
-    options = dict(dataset="synthetic", batch_size=16, windows_per_epoch=64, val_windows=32, synthetic=SMALL_SYNTHETIC)
+    options: dict[str, Any] = dict(
+        dataset="synthetic", batch_size=16, windows_per_epoch=64, val_windows=32, synthetic=SMALL_SYNTHETIC
+    )
     options.update(kwargs)
     module = MotionDataModule(**options)
     module.setup("fit")
@@ -59,8 +62,16 @@ def test_training_windows_are_random_per_epoch_and_reproducible():
 @pytest.fixture
 def release_module(small_h36m, tmp_path):
     def build(**kwargs) -> MotionDataModule:
-        module = MotionDataModule(dataset="h36m", source=str(small_h36m), cache_dir=str(tmp_path / "cache"),
-                                  batch_size=8, windows_per_epoch=32, n_observed=10, n_predicted=20, **kwargs)  # fmt: skip
+        module = MotionDataModule(
+            dataset="h36m",
+            source=str(small_h36m),
+            cache_dir=str(tmp_path / "cache"),
+            batch_size=8,
+            windows_per_epoch=32,
+            n_observed=10,
+            n_predicted=20,
+            **kwargs,
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             module.setup("fit")

@@ -108,13 +108,28 @@ def test_missing_files_are_reported_once_and_skipped(small_h36m, tmp_path):
 
 
 BAD_CASES = {
-    "non-numeric": (lambda good: good[:2] + ["abc," + good[2].split(",", 1)[1]] + good[3:], "line 3, column 1: expected a number, found 'abc'"),
-    "too few columns": (lambda good: good[:4] + [",".join(good[4].split(",")[:98])] + good[5:], "line 5: expected 99 comma-separated numbers, found 98"),
-    "too many columns": (lambda good: good[:4] + [good[4] + ",1.0"] + good[5:], "line 5: expected 99 comma-separated numbers, found 100"),
-    "nan": (lambda good: good[:6] + ["nan," + good[6].split(",", 1)[1]] + good[7:], "line 7, column 1: expected a finite number, found 'nan'"),
-    "inf": (lambda good: good[:1] + [good[1].rsplit(",", 1)[0] + ",inf"] + good[2:], "line 2, column 99: expected a finite number, found 'inf'"),
+    "non-numeric": (
+        lambda good: good[:2] + ["abc," + good[2].split(",", 1)[1]] + good[3:],
+        "line 3, column 1: expected a number, found 'abc'",
+    ),
+    "too few columns": (
+        lambda good: good[:4] + [",".join(good[4].split(",")[:98])] + good[5:],
+        "line 5: expected 99 comma-separated numbers, found 98",
+    ),
+    "too many columns": (
+        lambda good: good[:4] + [good[4] + ",1.0"] + good[5:],
+        "line 5: expected 99 comma-separated numbers, found 100",
+    ),
+    "nan": (
+        lambda good: good[:6] + ["nan," + good[6].split(",", 1)[1]] + good[7:],
+        "line 7, column 1: expected a finite number, found 'nan'",
+    ),
+    "inf": (
+        lambda good: good[:1] + [good[1].rsplit(",", 1)[0] + ",inf"] + good[2:],
+        "line 2, column 99: expected a finite number, found 'inf'",
+    ),
     "empty": (lambda good: [], "file is empty"),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("case", sorted(BAD_CASES))
@@ -157,13 +172,15 @@ def test_a_file_that_is_not_an_archive_is_an_error(tmp_path):
 
 def test_cmu_layout(tmp_path):
     files = {
-        f"cmu_mocap/{split}/{action}/{action}_{n}.txt": release_rows(300, 117, 10 * n + len(action) + 1000 * (split == "test"))
+        f"cmu_mocap/{split}/{action}/{action}_{n}.txt": release_rows(
+            300, 117, 10 * n + len(action) + 1000 * (split == "test")
+        )
         for split, numbers in (("train", (1, 2)), ("test", (1,)))
         for action in ("walking", "basketball_signal")
         for n in numbers
     }
     source = write_release(tmp_path / "src", files, as_zip=True)
     release = load_quietly("cmu", source, tmp_path / "cache")
-    assert sorted(release.infos) == sorted(path[len("cmu_mocap/"):-4] for path in files)
+    assert sorted(release.infos) == sorted(path[len("cmu_mocap/") : -4] for path in files)
     assert release.frames("test/walking/walking_1").shape == (150, 117)
     assert len(release.manifest["missing_files"]) == 48 - len(files)

@@ -47,10 +47,12 @@ def test_h36m_preparation_facts(h36m):
     assert (columns["n_constant"], columns["n_used"]) == (45, 54)
     excluded = {(e["key"], e["duplicate_of"]) for e in release.manifest["excluded_duplicates"]}
     assert excluded == {
-        ("S8/smoking_1", "S5/smoking_1"), ("S8/smoking_2", "S5/smoking_2"),
-        ("S6/posing_1", "S5/posing_1"), ("S6/posing_2", "S5/posing_2"),
+        ("S8/smoking_1", "S5/smoking_1"),
+        ("S8/smoking_2", "S5/smoking_2"),
+        ("S6/posing_1", "S5/posing_1"),
+        ("S6/posing_2", "S5/posing_2"),
         ("S11/sittingdown_2", "S5/sittingdown_2"),
-    }  # fmt: skip
+    }
     assert len(release.manifest["missing_files"]) == 21
     assert "S5/directions_1" in release.manifest["missing_files"]
     assert sum(issubclass(w.category, MissingFilesWarning) for w in caught) == 1
@@ -73,10 +75,22 @@ def run_evaluate(tmp_path: Path, data: str, cache: Path) -> dict:
     archive = real_archive("h3.6m.zip" if data == "h36m" else "cmu_mocap.zip")
     out = tmp_path / f"zv-{data}"
     subprocess.run(
-        [sys.executable, "evaluate.py", "baseline=zero_velocity", f"data={data}", f"data.source={archive}",
-         f"data.cache_dir={cache}", f"hydra.run.dir={out}", "inception=false", "quality=false"],
-        cwd=ROOT, check=True, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "evaluate.py",
+            "baseline=zero_velocity",
+            f"data={data}",
+            f"data.source={archive}",
+            f"data.cache_dir={cache}",
+            f"hydra.run.dir={out}",
+            "inception=false",
+            "quality=false",
+        ],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return json.loads((out / "metrics.json").read_text())
 
 

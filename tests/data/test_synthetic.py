@@ -64,9 +64,7 @@ def test_shapes_dtypes_and_release_columns(data):
     assert (data.n_observed, data.n_predicted, data.seed) == (N_OBS, N_PRED, 7)
     assert np.isfinite(data.frames).all()
     assert set(np.unique(data.modes)) <= set(range(M))
-    assert np.all(data.params >= synthetic._PARAM_LOW) and np.all(
-        data.params <= synthetic._PARAM_HIGH
-    )
+    assert np.all(data.params >= synthetic._PARAM_LOW) and np.all(data.params <= synthetic._PARAM_HIGH)
     # Like the release: 45 columns exactly zero, the 54 others moving (SPEC 2.1).
     std = data.frames.reshape(-1, 99).std(axis=0)
     unused = np.setdiff1d(np.arange(99), synthetic.USED_COLUMNS)
@@ -163,9 +161,7 @@ def test_nearest_mode_recovers_the_true_mode(data):
 def test_nearest_mode_matches_brute_force():
     rng = np.random.default_rng(0)
     future, templates = rng.normal(size=(2, 3, 7, 5, 99)), rng.normal(size=(2, 3, 4, 5, 99))
-    brute = ((future[:, :, :, None, :, 3:] - templates[:, :, None, :, :, 3:]) ** 2).mean(
-        axis=(-2, -1)
-    )
+    brute = ((future[:, :, :, None, :, 3:] - templates[:, :, None, :, :, 3:]) ** 2).mean(axis=(-2, -1))
     np.testing.assert_array_equal(nearest_mode(future, templates), brute.argmin(-1))
     # the root translation columns are ignored
     shifted = future.copy()
@@ -181,9 +177,7 @@ def _steps(frames: np.ndarray) -> np.ndarray:
 def test_continuation_is_continuous_at_the_boundary(clean):
     observed_steps = _steps(clean.observed)  # (N, N_OBS - 1)
     for m in range(M):
-        forced = generate(
-            len(clean.modes), N_OBS, N_PRED, seed=11, noise_std=0.0, probabilities=ONE_HOT[m]
-        )
+        forced = generate(len(clean.modes), N_OBS, N_PRED, seed=11, noise_std=0.0, probabilities=ONE_HOT[m])
         jump = _steps(forced.frames[:, N_OBS - 1 : N_OBS + 1])[:, 0]  # (N,)
         assert np.all(jump <= 1.2 * observed_steps.max(axis=1)), MODES[m].name
         assert np.all(jump <= 3.0 * np.median(observed_steps, axis=1)), MODES[m].name
@@ -196,9 +190,7 @@ def test_continuation_is_continuous_at_the_boundary(clean):
 def test_forward_kinematics_follows_the_row_vector_convention():
     frames = np.zeros(99)
     rest = joint_positions(frames)
-    np.testing.assert_allclose(
-        rest[HEAD_TOP], [0, 0.1 + 233.383263 + 257.077681 + 121.134938 + 115.002227, 0]
-    )
+    np.testing.assert_allclose(rest[HEAD_TOP], [0, 0.1 + 233.383263 + 257.077681 + 121.134938 + 115.002227, 0])
     # exp map (0, -pi/2, 0) on the root: as a row-vector rotation it turns +z (forward) to +x
     frames[3:6] = [0, -np.pi / 2, 0]
     turned = joint_positions(frames)
@@ -207,9 +199,7 @@ def test_forward_kinematics_follows_the_row_vector_convention():
 
 def test_forward_kinematics_matches_the_skeleton_module(clean):
     torch = pytest.importorskip("torch")
-    skeleton = pytest.importorskip(
-        "stochmotion.skeleton", reason="stochmotion.skeleton not importable"
-    )
+    skeleton = pytest.importorskip("stochmotion.skeleton", reason="stochmotion.skeleton not importable")
     frames = clean.frames[:3]
     theirs = skeleton.H36M_SKELETON.forward_kinematics_expmap(torch.from_numpy(frames)).numpy()
     np.testing.assert_allclose(joint_positions(frames), 1000.0 * theirs, atol=1e-6)
@@ -235,9 +225,7 @@ def test_each_mode_ends_in_its_pose(clean):
     idx = np.arange(len(clean.modes))
     end = joint_positions(clean.mode_templates(idx)[:, :, -1])  # (N, M, 32, 3)
     y = end[..., 1]
-    left_up, right_up, crouch, turn = (
-        INDEX[n] for n in ("left_arm_up", "right_arm_up", "crouch", "turn")
-    )
+    left_up, right_up, crouch, turn = (INDEX[n] for n in ("left_arm_up", "right_arm_up", "crouch", "turn"))
     assert np.all(y[:, left_up, L_HAND] > y[:, left_up, HEAD_TOP] + 100)
     assert np.all(y[:, left_up, R_HAND] < y[:, left_up, R_SHOULDER] - 350)
     assert np.all(y[:, right_up, R_HAND] > y[:, right_up, HEAD_TOP] + 100)

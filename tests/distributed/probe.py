@@ -30,21 +30,31 @@ class Probe(Callback):
 
     def on_train_epoch_start(self, trainer, pl_module) -> None:
         sampler = trainer.train_dataloader.sampler  # what Lightning made of the datamodule's
-        self._write(trainer, {"epoch": trainer.current_epoch, "positions": list(iter(sampler)),
-                              "n_windows": len(trainer.datamodule.train_set), "seed": trainer.datamodule.seed})
+        self._write(
+            trainer,
+            {
+                "epoch": trainer.current_epoch,
+                "positions": list(iter(sampler)),
+                "n_windows": len(trainer.datamodule.train_set),
+                "seed": trainer.datamodule.seed,
+            },
+        )
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx: int) -> None:
         self._state = hashlib.sha1(torch.get_rng_state().numpy().tobytes()).hexdigest()  # after RNGState's seeding
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx: int) -> None:
         indices = getattr(pl_module.conditioning, "last_indices", None)
-        self._write(trainer, {
-            "step": trainer.global_step - 1,
-            "batch_size": len(batch["observed"]),
-            "starts": batch["start"].tolist(),
-            "indices": None if indices is None else indices.tolist(),
-            "rng": self._state,
-        })
+        self._write(
+            trainer,
+            {
+                "step": trainer.global_step - 1,
+                "batch_size": len(batch["observed"]),
+                "starts": batch["start"].tolist(),
+                "indices": None if indices is None else indices.tolist(),
+                "rng": self._state,
+            },
+        )
 
 
 class RankFault(Callback):

@@ -64,8 +64,12 @@ def probe(out: Path) -> tuple[str, ...]:
 
 
 def fault(rank: int, at_step: int, kind: str) -> tuple[str, ...]:
-    return ("+callbacks.fault._target_=probe.RankFault", f"+callbacks.fault.rank={rank}",
-            f"+callbacks.fault.at_step={at_step}", f"+callbacks.fault.kind={kind}")  # fmt: skip
+    return (
+        "+callbacks.fault._target_=probe.RankFault",
+        f"+callbacks.fault.rank={rank}",
+        f"+callbacks.fault.at_step={at_step}",
+        f"+callbacks.fault.kind={kind}",
+    )
 
 
 def train_py(*overrides) -> list[str]:
@@ -73,8 +77,16 @@ def train_py(*overrides) -> list[str]:
 
 
 def torchrun(*overrides) -> list[str]:
-    return [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port", str(free_port()),
-            str(ROOT / "train.py"), *map(str, overrides)]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node=2",
+        "--master_port",
+        str(free_port()),
+        str(ROOT / "train.py"),
+        *map(str, overrides),
+    ]
 
 
 def run(command: list[str], cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -96,15 +108,33 @@ def free_port() -> int:
     raise RuntimeError("no pair of free ports")
 
 
+def slurm_env(rank: int, job_id: str, port: int, **extra: str) -> dict[str, str]:
+    """The variables srun gives task `rank` of a two-task step on this node."""
+    return {
+        **ENV,
+        "SLURM_NTASKS": "2",
+        "SLURM_NTASKS_PER_NODE": "2",
+        "SLURM_PROCID": str(rank),
+        "SLURM_LOCALID": str(rank),
+        "SLURM_NODEID": "0",
+        "SLURM_JOB_ID": job_id,
+        "SLURM_JOB_NAME": "train",
+        "SLURM_NODELIST": "127.0.0.1",
+        "MASTER_PORT": str(port),
+        **extra,
+    }
+
+
 def srun_style(overrides, cwd: Path, delay: float = 2.0) -> list[subprocess.CompletedProcess]:
     """Two processes as srun starts two tasks: SLURM_* per task, no launcher; rank 1 starts `delay` s later."""
     port, processes = free_port(), []
     for rank in range(2):
-        env = {**ENV, "SLURM_NTASKS": "2", "SLURM_NTASKS_PER_NODE": "2", "SLURM_PROCID": str(rank),
-               "SLURM_LOCALID": str(rank), "SLURM_NODEID": "0", "SLURM_JOB_ID": "4242", "SLURM_STEP_ID": "0",
-               "SLURM_JOB_NAME": "train", "SLURM_NODELIST": "127.0.0.1", "MASTER_PORT": str(port)}  # fmt: skip
-        processes.append(subprocess.Popen(train_py(*overrides), cwd=cwd, env=env, text=True,
-                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE))  # fmt: skip
+        env = slurm_env(rank, "4242", port, SLURM_STEP_ID="0")
+        processes.append(
+            subprocess.Popen(
+                train_py(*overrides), cwd=cwd, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+            )
+        )
         time.sleep(delay)
     results = []
     for process in processes:
@@ -152,8 +182,18 @@ def test_lightning_launcher_trains_on_two_ranks_and_the_run_evaluates_in_one_pro
     result = run(train_py(*TINY, *DDP, f"hydra.run.dir={run_dir}"), cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-4000:]
     assert_rank_zero_run(run_dir)
-    evaluation = run([sys.executable, str(ROOT / "evaluate.py"), f"run_dir={run_dir}", "inception=false",
-                      "quality=false", "k=4", "n_conditions=6"], cwd=tmp_path)  # fmt: skip
+    evaluation = run(
+        [
+            sys.executable,
+            str(ROOT / "evaluate.py"),
+            f"run_dir={run_dir}",
+            "inception=false",
+            "quality=false",
+            "k=4",
+            "n_conditions=6",
+        ],
+        cwd=tmp_path,
+    )
     assert evaluation.returncode == 0, evaluation.stderr[-3000:]
     assert json.loads((run_dir / "eval" / "metrics.json").read_text())["method"] == "mixmatch"
 
@@ -205,7 +245,9 @@ def test_lightning_launcher_in_a_sweep_and_spawning_strategies_are_refused_in_on
     sweep = run(train_py("-m", *TINY, *DDP, "seed=0,1", f"hydra.sweep.dir={tmp_path / 'sweep'}"), cwd=tmp_path)
     assert sweep.returncode == 1
     assert "error: trainer=ddp in a sweep (-m)" in sweep.stderr and "torchrun" in sweep.stderr
-    spawn = run(train_py(*TINY, *DDP, "trainer.strategy=ddp_spawn", f"hydra.run.dir={tmp_path / 'spawn'}"), cwd=tmp_path)
+    spawn = run(
+        train_py(*TINY, *DDP, "trainer.strategy=ddp_spawn", f"hydra.run.dir={tmp_path / 'spawn'}"), cwd=tmp_path
+    )
     assert spawn.returncode == 1
     assert spawn.stderr.strip().splitlines()[-1].startswith("error: trainer.strategy=ddp_spawn is not supported")
     assert "use trainer.strategy=ddp" in spawn.stderr
@@ -249,7 +291,10 @@ def test_the_schedules_follow_optimizer_steps_as_in_one_process(torchrun_run, tm
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("train", overrides=[*TINY, f"run_dir={tmp_path / 'one'}"])
     train(cfg)
-    one, two = schedule(tmp_path / "one" / "csv" / "metrics.csv"), schedule(torchrun_run / "run" / "csv" / "metrics.csv")
+    one, two = (
+        schedule(tmp_path / "one" / "csv" / "metrics.csv"),
+        schedule(torchrun_run / "run" / "csv" / "metrics.csv"),
+    )
     assert len(one) >= 4 and one == two
 
 
@@ -271,9 +316,10 @@ def test_a_ddp_run_stopped_and_resumed_ends_as_the_uninterrupted_one(torchrun_ru
 
 @pytest.mark.parametrize("rank", [0, 1])
 def test_a_task_whose_peer_never_starts_fails_after_the_start_up_timeout(tmp_path, rank):
-    env = {**ENV, "SLURM_NTASKS": "2", "SLURM_NTASKS_PER_NODE": "2", "SLURM_PROCID": str(rank), "SLURM_LOCALID": str(rank), "SLURM_NODEID": "0",
-           "SLURM_JOB_ID": "4243", "SLURM_JOB_NAME": "train", "SLURM_NODELIST": "127.0.0.1", "MASTER_PORT": str(free_port())}  # fmt: skip
-    result = run(train_py(*TINY, *DDP, "distributed.timeout_s=3", f"hydra.run.dir={tmp_path / 'run'}"), cwd=tmp_path, env=env)
+    env = slurm_env(rank, "4243", free_port())
+    result = run(
+        train_py(*TINY, *DDP, "distributed.timeout_s=3", f"hydra.run.dir={tmp_path / 'run'}"), cwd=tmp_path, env=env
+    )
     assert result.returncode == 1
     expected = "ranks did not start within 3 s" if rank == 0 else "did rank 0 fail to start?"
     assert expected in result.stderr.strip().splitlines()[-1]
@@ -285,8 +331,11 @@ def test_a_ddp_sweep_is_refused_unless_slurm_starts_its_ranks(tmp_path, launcher
     from stochmotion.training.run import RunGuard
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        config = compose("train", overrides=[*TINY, *DDP, f"hydra/launcher={launcher}", f"hydra.sweep.dir={tmp_path}"],
-                         return_hydra_config=True)  # fmt: skip
+        config = compose(
+            "train",
+            overrides=[*TINY, *DDP, f"hydra/launcher={launcher}", f"hydra.sweep.dir={tmp_path}"],
+            return_hydra_config=True,
+        )
     if launcher == "slurm":
         RunGuard().on_multirun_start(config)  # every rank is a SLURM task of the job
     else:

@@ -54,9 +54,7 @@ def test_cmd_pools_each_class_then_weights_classes_by_their_conditions():
     metric = CMD(n_frames=3, num_classes=3)
     metric.update(pred, gt, torch.tensor([0, 1, 1]))
     result = metric.compute()
-    torch.testing.assert_close(
-        result["cmd"], torch.tensor(1.5 / 3, dtype=f64)
-    )  # (1 * 1.5 + 2 * 0) / 3
+    torch.testing.assert_close(result["cmd"], torch.tensor(1.5 / 3, dtype=f64))  # (1 * 1.5 + 2 * 0) / 3
     torch.testing.assert_close(result["per_class"][:2], torch.tensor([1.5, 0.0], dtype=f64))
     assert result["per_class"][2].isnan()  # class 2 never seen: left out of the weighting
 

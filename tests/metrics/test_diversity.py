@@ -41,9 +41,7 @@ def skeleton_samples(relative: list[tuple[float, float, float]]) -> torch.Tensor
     """
     k = len(relative)
     pos = torch.zeros(1, k, 2, 32, 3, dtype=f64)
-    pos += torch.arange(k, dtype=f64).view(1, k, 1, 1, 1) * torch.tensor(
-        [10.0, 5.0, -2.0], dtype=f64
-    )
+    pos += torch.arange(k, dtype=f64).view(1, k, 1, 1, 1) * torch.tensor([10.0, 5.0, -2.0], dtype=f64)
     pos[0, :, 0, 12] += torch.tensor(relative, dtype=f64)
     pos[0, :, :, 4] += 100.0 * torch.arange(1, k + 1, dtype=f64).view(k, 1, 1)
     return pos

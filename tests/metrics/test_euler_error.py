@@ -32,10 +32,16 @@ def test_columns_constant_in_the_reference_are_not_evaluated():
 
 def test_metric_averages_windows_and_keeps_the_best_of_k():
     target = torch.stack([frames_rotating_about_z([0.1, 0.3]), frames_rotating_about_z([0.0, 0.4])])  # (W=2, T=2, 9)
-    samples = torch.stack([
-        torch.stack([frames_rotating_about_z([0.2, 0.0]), frames_rotating_about_z([0.15, 0.8])]),   # errors (.1,.3) (.05,.5)
-        torch.stack([frames_rotating_about_z([0.0, 0.4]), frames_rotating_about_z([1.0, 1.0])]),    # errors (0,0) (1,.6)
-    ])  # (W, K=2, T, 9)  # fmt: skip
+    samples = torch.stack(
+        [
+            torch.stack(
+                [frames_rotating_about_z([0.2, 0.0]), frames_rotating_about_z([0.15, 0.8])]
+            ),  # errors (.1,.3) (.05,.5)
+            torch.stack(
+                [frames_rotating_about_z([0.0, 0.4]), frames_rotating_about_z([1.0, 1.0])]
+            ),  # errors (0,0) (1,.6)
+        ]
+    )  # (W, K=2, T, 9)
     metric = EulerAngleError(n_frames=2)
     metric.update(samples, target)
     # Window 1 keeps sample 1 (mean 0.2 < 0.275) even though sample 2 is better at frame 0.

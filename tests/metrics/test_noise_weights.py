@@ -11,9 +11,7 @@ from stochmotion.metrics.noise_weights import noise_weight_ratio
 
 def test_norms_are_taken_over_all_tensors_together():
     # noise: [3] and [4] together have norm 5; condition: a matrix holding 6 and 8, norm 10.
-    result = noise_weight_ratio(
-        [torch.tensor([3.0]), torch.tensor([[4.0]])], [torch.tensor([[0.0, 6.0], [8.0, 0.0]])]
-    )
+    result = noise_weight_ratio([torch.tensor([3.0]), torch.tensor([[4.0]])], [torch.tensor([[0.0, 6.0], [8.0, 0.0]])])
     assert result == {"noise_norm": 5.0, "condition_norm": 10.0, "ratio": 0.5}
 
 

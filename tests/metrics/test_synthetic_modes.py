@@ -23,9 +23,7 @@ def test_coverage_and_divergences():
     # Pooled counts 5, 2, 1 of 8.
     q = torch.tensor([5 / 8, 2 / 8, 1 / 8], dtype=f64)
     torch.testing.assert_close(result["frequencies"], q)
-    torch.testing.assert_close(
-        result["total_variation"], torch.tensor(0.25, dtype=f64)
-    )  # (1 + 2 + 1) / 16
+    torch.testing.assert_close(result["total_variation"], torch.tensor(0.25, dtype=f64))  # (1 + 2 + 1) / 16
     kl = 0.5 * math.log(0.5 / (5 / 8)) + 0.5 * math.log(0.5 / (2 / 8))
     torch.testing.assert_close(result["kl"], torch.tensor(kl, dtype=f64), atol=1e-5, rtol=0)
     m = [9 / 16, 6 / 16, 1 / 16]
@@ -41,13 +39,9 @@ def test_a_missed_mode_gives_a_large_but_finite_kl():
     result = metric.compute()
     assert result["coverage"] == 0.5 and result["total_variation"] == 0.5
     # q = (1, 0) smoothed to (1, 1e-6): KL = 0.5 log 0.5 + 0.5 log(0.5 / 1e-6) = 0.5 log(2.5e5)
-    torch.testing.assert_close(
-        result["kl"], torch.tensor(0.5 * math.log(2.5e5), dtype=f64), atol=1e-5, rtol=0
-    )
+    torch.testing.assert_close(result["kl"], torch.tensor(0.5 * math.log(2.5e5), dtype=f64), atol=1e-5, rtol=0)
     # m = (0.75, 0.25): KL(p || m) = 0.5 log(4/3), KL(q || m) = log(4/3); JS = 0.75 log(4/3)
-    torch.testing.assert_close(
-        result["jensen_shannon"], torch.tensor(0.75 * math.log(4 / 3), dtype=f64)
-    )
+    torch.testing.assert_close(result["jensen_shannon"], torch.tensor(0.75 * math.log(4 / 3), dtype=f64))
 
 
 def test_default_probabilities_are_the_synthetic_modes():

@@ -1,6 +1,7 @@
 """The shared backbone (SPEC 3.1) on random unit quaternions, every scheme."""
 
 from pathlib import Path
+from typing import cast
 
 import pytest
 import torch
@@ -18,7 +19,7 @@ B, t, T, J, H = 3, 5, 7, 32, 16
 def make(name: str) -> Backbone:
     """The scheme as conf/conditioning/<name>.yaml builds it, `report:` block included."""
     torch.manual_seed(0)
-    config = OmegaConf.to_container(OmegaConf.load(CONF / "conditioning" / f"{name}.yaml"))
+    config = cast(dict, OmegaConf.to_container(OmegaConf.load(CONF / "conditioning" / f"{name}.yaml")))
     return Backbone(config, skeleton="h36m", n_predicted=T, hidden_size=H)
 
 

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 import torch
+from conftest import real_archive
 
 from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
 from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.geometry import quat_normalize
 from stochmotion.model import Backbone
-from tests.conftest import real_archive
 
 # Human3.6M (SPEC 3.1): joints that never rotate, and joints that rotate about x only.
 H36M_CONSTANT = (5, 10, 15, 20, 21, 22, 23, 28, 29, 30, 31)
@@ -19,6 +19,7 @@ H36M_ONE_AXIS = (2, 4, 7, 9, 18, 26)
 def synthetic_constants() -> ConstantRotations:
     datamodule = MotionDataModule("synthetic", synthetic={"n_train": 200, "n_val": 20, "n_test": 20})
     datamodule.setup()
+    assert datamodule.constants is not None
     return datamodule.constants
 
 
@@ -54,9 +55,12 @@ def test_h36m_constants_from_the_manifest(tmp_path):
 def model_with(constants: ConstantRotations | None, hold: bool = True) -> Backbone:
     torch.manual_seed(0)
     model = Backbone(
-        {"_target_": "stochmotion.mixmatch.MixAndMatch"}, hidden_size=16, n_predicted=6,
-        constants=constants.to_dict() if constants else None, hold_constant=hold,
-    )  # fmt: skip
+        {"_target_": "stochmotion.mixmatch.MixAndMatch"},
+        hidden_size=16,
+        n_predicted=6,
+        constants=constants.to_dict() if constants else None,
+        hold_constant=hold,
+    )
     with torch.no_grad():  # a head that moves every joint, unlike the zero initialisation
         model.pose_head.weight.normal_(std=0.5)
         model.pose_head.bias.normal_(std=0.5)

@@ -13,8 +13,20 @@ CHECKPOINT = FIXTURES / "mixmatch_rank_placement.ckpt"
 # the samples projected on 8 seeded normal directions, and their mean per (condition, sample).
 # Compared up to float32 rounding: another CPU's kernels give other last bits, to that code and today's.
 PROJECTIONS = (-66.060051, -47.905348, 71.818671, -21.021786, -45.413107, 37.089753, -58.352382, 40.637161)
-MEANS = (-0.0295007, -0.028728, -0.0286935, -0.028935, -0.0288352, -0.0288724, -0.028885, -0.0288186,
-         -0.0370701, -0.03707, -0.0370626, -0.0371376)  # fmt: skip
+MEANS = (
+    -0.0295007,
+    -0.028728,
+    -0.0286935,
+    -0.028935,
+    -0.0288352,
+    -0.0288724,
+    -0.028885,
+    -0.0288186,
+    -0.0370701,
+    -0.03707,
+    -0.0370626,
+    -0.0371376,
+)
 
 
 def fingerprint(samples: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -55,7 +55,9 @@ def command(script: str, *overrides: str) -> list[str]:
 
 def run(script: str, *overrides: str, cwd: Path, timeout: float = 180) -> subprocess.CompletedProcess:
     """`python SCRIPT OVERRIDES...` (or `python -m MODULE ARGS...`) to completion, output captured."""
-    return subprocess.run(command(script, *overrides), cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        command(script, *overrides), cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout
+    )
 
 
 def run_all(commands: dict[str, tuple], cwd: Path, workers: int = 3) -> dict[str, subprocess.CompletedProcess]:
@@ -79,7 +81,9 @@ def train_args(run_dir: Path, *overrides: str) -> list[str]:
 def compose_train(run_dir: Path, *overrides: str):
     """The composed config of a tiny run, for `stochmotion.training.run.train` in this process."""
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("train", overrides=[*TINY, f"run_dir={run_dir}", f"paths.cache_dir={run_dir.parent / 'cache'}", *overrides])
+        return compose(
+            "train", overrides=[*TINY, f"run_dir={run_dir}", f"paths.cache_dir={run_dir.parent / 'cache'}", *overrides]
+        )
 
 
 @contextmanager

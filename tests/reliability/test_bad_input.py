@@ -12,6 +12,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import format_rows, small_h36m_files, write_release
 from faults import foreign_checkpoint, truncate
@@ -29,7 +30,7 @@ BAD_FILE = "S6/eating_2.txt"
 
 def release_with(tmp_path: Path, name: str, content: str | None = None, **files) -> Path:
     """The small Human3.6M release as a zip with BAD_FILE's lines edited by `content`."""
-    release = small_h36m_files()
+    release: dict[str, np.ndarray | str | bytes] = dict(small_h36m_files())
     if content is not None:
         release[BAD_FILE] = content
     release.update(files)
@@ -100,8 +101,10 @@ def copy_of(run_dir: Path, root: Path, name: str) -> Path:
     return copy
 
 
-@pytest.mark.parametrize("case, expected", [("truncated", "is not a readable checkpoint"),
-                                            ("foreign", "is not a training checkpoint written by train.py")])  # fmt: skip
+@pytest.mark.parametrize(
+    "case, expected",
+    [("truncated", "is not a readable checkpoint"), ("foreign", "is not a training checkpoint written by train.py")],
+)
 def test_resume_from_a_truncated_or_foreign_checkpoint_leaves_the_run_alone(finished_run, tmp_path, case, expected):
     run_dir = copy_of(finished_run, tmp_path, case)
     last = run_dir / "checkpoints" / "last.ckpt"
@@ -128,9 +131,15 @@ def cli(finished_run, tmp_path_factory) -> tuple[Path, dict]:
         "unknown option": ("train.py", "conditioning=mixmatc"),
         "unknown key": ("train.py", "model.hidden_sise=3"),
         "resume not a run": ("train.py", f"resume={root / 'not-a-run'}"),
-        "evaluate foreign": ("evaluate.py", f"run_dir={foreign.parents[1]}", f"checkpoint={foreign}", "inception=false", "quality=false"),
+        "evaluate foreign": (
+            "evaluate.py",
+            f"run_dir={foreign.parents[1]}",
+            f"checkpoint={foreign}",
+            "inception=false",
+            "quality=false",
+        ),
         "bad data": ("train.py", *train_args(root / "bad-data", "data=h36m", f"data.source={source}")),
-    }  # fmt: skip
+    }
     return root, run_all(commands, cwd=root)
 
 
@@ -165,8 +174,10 @@ def test_an_unknown_key_is_named(cli):
 def test_resume_of_a_directory_that_is_not_a_run(cli):
     root, results = cli
     error = one_error_line(results["resume not a run"])
-    assert error == (f"error: resume: {root / 'not-a-run' / 'checkpoints' / 'last.ckpt'} not found; "
-                     f"{root / 'not-a-run'} is not a training run directory (it has no config.yaml)")
+    assert error == (
+        f"error: resume: {root / 'not-a-run' / 'checkpoints' / 'last.ckpt'} not found; "
+        f"{root / 'not-a-run'} is not a training run directory (it has no config.yaml)"
+    )
 
 
 def test_evaluate_a_foreign_checkpoint(cli):

@@ -19,15 +19,26 @@ JOBS = {"0_mixmatch": "finished", "1_mixmatch": "failed", "2_mixmatch": "finishe
 def sweep(tmp_path_factory) -> tuple[Path, object]:
     """Three one-epoch jobs; the second one's learning rate makes Adam raise when training starts."""
     root = tmp_path_factory.mktemp("sweep")
-    result = run("train.py", "-m", *TINY, "trainer.max_epochs=1", "model.lr=1e-3,-1,2e-3",
-                 f"hydra.sweep.dir={root / 'multirun'}", f"paths.cache_dir={root / 'cache'}", cwd=root)  # fmt: skip
+    result = run(
+        "train.py",
+        "-m",
+        *TINY,
+        "trainer.max_epochs=1",
+        "model.lr=1e-3,-1,2e-3",
+        f"hydra.sweep.dir={root / 'multirun'}",
+        f"paths.cache_dir={root / 'cache'}",
+        cwd=root,
+    )
     return root / "multirun", result
 
 
 def test_a_failing_job_leaves_failure_json_and_the_others_finish(sweep):
     multirun, result = sweep
     assert result.returncode == 1, tail(result)
-    assert "1 job(s) of the sweep" in result.stderr and "1_mixmatch: ValueError: Invalid learning rate: -1" in result.stderr
+    assert (
+        "1 job(s) of the sweep" in result.stderr
+        and "1_mixmatch: ValueError: Invalid learning rate: -1" in result.stderr
+    )
     assert sorted(p.name for p in multirun.iterdir() if p.is_dir()) == sorted(JOBS)
     assert {job: run_status(multirun / job)["status"] for job in JOBS} == JOBS
     for job, status in JOBS.items():

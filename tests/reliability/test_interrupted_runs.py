@@ -75,8 +75,9 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("interrupted")
     dirs = {name: root / name for name in ("straight", "again", "killed")}
     logs = {name: root / f"{name}.log" for name in (*dirs, "resumed")}
-    processes = {name: start("train.py", *train_args(path, *THROTTLE), cwd=root, log=logs[name])
-                 for name, path in dirs.items()}  # fmt: skip
+    processes = {
+        name: start("train.py", *train_args(path, *THROTTLE), cwd=root, log=logs[name]) for name, path in dirs.items()
+    }
     try:
         killed = dirs["killed"]
         kill_after_step(processes["killed"], logs["killed"], killed, KILL_AFTER[0])

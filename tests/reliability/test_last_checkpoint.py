@@ -1,8 +1,11 @@
 """last.ckpt is the latest state even after the monitored value stops improving; best.ckpt is a
 state of the model's scheme in its final form."""
 
+from typing import cast
+
 import lightning as L
 import torch
+from torch.utils.data import Dataset
 
 from stochmotion.training.callbacks import BestAndLastCheckpoint
 
@@ -27,10 +30,17 @@ class WorseEveryEpoch(L.LightningModule):
 
 
 def fit(callback: BestAndLastCheckpoint, validation: bool = True, module: L.LightningModule | None = None) -> None:
-    data = torch.utils.data.DataLoader(torch.randn(STEPS, 2), batch_size=1)
-    trainer = L.Trainer(max_epochs=EPOCHS, callbacks=[callback], logger=False, enable_progress_bar=False,
-                        enable_model_summary=False, limit_val_batches=1 if validation else 0,
-                        num_sanity_val_steps=0)  # fmt: skip
+    rows = cast(Dataset[torch.Tensor], torch.randn(STEPS, 2))  # a tensor is a map-style dataset of its rows
+    data = torch.utils.data.DataLoader(rows, batch_size=1)
+    trainer = L.Trainer(
+        max_epochs=EPOCHS,
+        callbacks=[callback],
+        logger=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=1 if validation else 0,
+        num_sanity_val_steps=0,
+    )
     trainer.fit(module or WorseEveryEpoch(), data, data if validation else None)
 
 
@@ -40,8 +50,11 @@ def saved_step(path) -> int:
 
 def test_last_checkpoint_follows_training_while_best_stays(tmp_path):
     # Lightning's own ModelCheckpoint(save_last=True) leaves last.ckpt at step STEPS here.
-    fit(BestAndLastCheckpoint(dirpath=tmp_path, filename="best", monitor="val/elbo", mode="min", save_top_k=1,
-                              save_last=True))  # fmt: skip
+    fit(
+        BestAndLastCheckpoint(
+            dirpath=tmp_path, filename="best", monitor="val/elbo", mode="min", save_top_k=1, save_last=True
+        )
+    )
     assert saved_step(tmp_path / "best.ckpt") == STEPS  # the first epoch's
     assert saved_step(tmp_path / "last.ckpt") == EPOCHS * STEPS
 
@@ -64,8 +77,9 @@ class CurriculumUntil:
 def test_best_checkpoint_is_chosen_once_the_curriculum_is_over(tmp_path):
     module = WorseEveryEpoch()  # left alone, best.ckpt would be the first epoch's
     module.conditioning = CurriculumUntil(module, epoch=2)
-    callback = BestAndLastCheckpoint(dirpath=tmp_path, filename="best", monitor="val/elbo", mode="min",
-                                     save_top_k=1, save_last=True)  # fmt: skip
+    callback = BestAndLastCheckpoint(
+        dirpath=tmp_path, filename="best", monitor="val/elbo", mode="min", save_top_k=1, save_last=True
+    )
     fit(callback, module=module)
     assert saved_step(tmp_path / "best.ckpt") == 3 * STEPS  # the first epoch in final form
     assert saved_step(tmp_path / "last.ckpt") == EPOCHS * STEPS

@@ -72,8 +72,9 @@ def test_evaluate_py_refuses_to_replace_results(existing):
     result = results["evaluate"]
     assert result.returncode == 1 and "metrics.json already exists" in result.stderr, tail(result)
     assert "overwrite=true" in result.stderr
-    after = {name: content for name, content in tree(root / "evaluated").items()
-             if not name.startswith("eval/logs/")}  # fmt: skip  # Hydra's log of this command
+    after = {
+        name: content for name, content in tree(root / "evaluated").items() if not name.startswith("eval/logs/")
+    }  # Hydra's log of this command
     assert after == before["evaluated"]
 
 

@@ -19,22 +19,33 @@ from stochmotion.training.run import run_status, train
 # Each fault, the step it strikes at (epoch 1, after last.ckpt of epoch 0 exists) and the
 # start of the error it must cause.
 FAULTS = {
-    "NaNInBatch": (STEPS_PER_EPOCH + 3, "the training loss is nan and the gradient norm is nan at global step 11 "
-                   "(epoch 1); training stopped before the optimiser step"),
-    "InfGradient": (STEPS_PER_EPOCH + 3, "the gradient norm is inf at global step 11 (epoch 1); "
-                    "training stopped before the optimiser step"),  # the loss is finite
-    "NaNWeightsBeforeValidation": (2 * STEPS_PER_EPOCH, "val/rot is nan and val/skl is nan and val/kl is nan and "
-                                   "val/elbo is nan and the weights past_encoder.weight_ih_l0 are not finite at "
-                                   "global step 16 (epoch 1); training stopped before this validation's checkpoints"),
-}  # fmt: skip
+    "NaNInBatch": (
+        STEPS_PER_EPOCH + 3,
+        "the training loss is nan and the gradient norm is nan at global step 11 "
+        "(epoch 1); training stopped before the optimiser step",
+    ),
+    "InfGradient": (
+        STEPS_PER_EPOCH + 3,
+        "the gradient norm is inf at global step 11 (epoch 1); training stopped before the optimiser step",
+    ),  # the loss is finite
+    "NaNWeightsBeforeValidation": (
+        2 * STEPS_PER_EPOCH,
+        "val/rot is nan and val/skl is nan and val/kl is nan and "
+        "val/elbo is nan and the weights past_encoder.weight_ih_l0 are not finite at "
+        "global step 16 (epoch 1); training stopped before this validation's checkpoints",
+    ),
+}
 
 
 @pytest.mark.parametrize("name", FAULTS)
 def test_a_non_finite_loss_gradient_or_weight_stops_the_run_and_spares_the_last_checkpoint(name, tmp_path):
     step, expected = FAULTS[name]
     run_dir, snapshot = tmp_path / "run", tmp_path / "last-before-fault.ckpt"
-    overrides = [f"+callbacks.fault._target_=faults.{name}", f"+callbacks.fault.at_step={step}",
-                 f"+callbacks.fault.snapshot={snapshot}"]  # fmt: skip
+    overrides = [
+        f"+callbacks.fault._target_=faults.{name}",
+        f"+callbacks.fault.at_step={step}",
+        f"+callbacks.fault.snapshot={snapshot}",
+    ]
     with in_process(), pytest.raises(NonFiniteError) as error:
         train(compose_train(run_dir, *overrides))
     message = str(error.value)

@@ -25,11 +25,16 @@ from stochmotion.project import default_cache_dir
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m stochmotion.data", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    for name, help_text in (("prepare", "prepare and cache a release"), ("windows", "export the standard test windows")):
+    for name, help_text in (
+        ("prepare", "prepare and cache a release"),
+        ("windows", "export the standard test windows"),
+    ):
         command = commands.add_parser(name, help=help_text)
         command.add_argument("--dataset", required=True, choices=("h36m", "cmu"))
         command.add_argument("--source", required=True, help="zip archive, unpacked folder or URL of the release")
-        command.add_argument("--cache-dir", default=default_cache_dir(), help="default: $STOCHMOTION_CACHE or .cache/stochmotion")
+        command.add_argument(
+            "--cache-dir", default=default_cache_dir(), help="default: $STOCHMOTION_CACHE or .cache/stochmotion"
+        )
         command.add_argument("--sha256", default=None, help="expected sha256 of the archive")
         if name == "windows":
             command.add_argument("--out", required=True, help="output file (.csv or .json)")
@@ -42,14 +47,19 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if args.command == "prepare":
         columns = release.manifest["columns"]
-        print(json.dumps({
-            "cache": str(release.directory),
-            "sequences": len(release.infos),
-            "used_columns": columns["n_used"],
-            "constant_columns": columns["n_constant"],
-            "missing_files": len(release.manifest["missing_files"]),
-            "excluded_duplicates": [entry["key"] for entry in release.manifest["excluded_duplicates"]],
-        }, indent=1))  # fmt: skip
+        print(
+            json.dumps(
+                {
+                    "cache": str(release.directory),
+                    "sequences": len(release.infos),
+                    "used_columns": columns["n_used"],
+                    "constant_columns": columns["n_constant"],
+                    "missing_files": len(release.manifest["missing_files"]),
+                    "excluded_duplicates": [entry["key"] for entry in release.manifest["excluded_duplicates"]],
+                },
+                indent=1,
+            )
+        )
     else:
         print(export_windows(standard_windows(release), args.out))
     return 0

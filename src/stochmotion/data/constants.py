@@ -34,6 +34,12 @@ from stochmotion.geometry import expmap_to_quat
 ZERO_TOLERANCE = 1e-4
 
 
+def _quaternion(values) -> tuple[float, float, float, float]:
+    """(w, x, y, z) as floats, from four numbers."""
+    w, x, y, z = (float(v) for v in values)
+    return (w, x, y, z)
+
+
 @dataclass(frozen=True)
 class ConstantRotations:
     """Which joint rotations (and quaternion components) are constant in the training data.
@@ -101,7 +107,7 @@ class ConstantRotations:
         return cls(
             n_joints=int(values["n_joints"]),
             joints=tuple(int(j) for j in values.get("joints", ())),
-            quaternions=tuple(tuple(float(x) for x in q) for q in values.get("quaternions", ())),
+            quaternions=tuple(_quaternion(q) for q in values.get("quaternions", ())),
             zero_components=tuple((int(j), int(c)) for j, c in values.get("zero_components", ())),
             unheld=tuple(int(j) for j in values.get("unheld", ())),
         )
@@ -125,13 +131,16 @@ def constant_rotations(columns: np.ndarray, values: np.ndarray) -> ConstantRotat
         raise ValueError(f"release rows have 3 + 3J columns; got {n_columns}")
     n_joints = (n_columns - 3) // 3
     constant = set(int(c) for c in columns)
-    joints, quaternions, zero_components, unheld = [], [], [], []
+    joints: list[int] = []
+    quaternions: list[tuple[float, float, float, float]] = []
+    zero_components: list[tuple[int, int]] = []
+    unheld: list[int] = []
     for joint in range(n_joints):
         axes = [a for a in range(3) if 3 + 3 * joint + a in constant]
         expmap = values[3 + 3 * joint : 6 + 3 * joint]
         if len(axes) == 3:
             joints.append(joint)
-            quaternions.append(tuple(float(x) for x in expmap_to_quat(torch.from_numpy(expmap))))
+            quaternions.append(_quaternion(expmap_to_quat(torch.from_numpy(expmap))))
         elif axes and all(abs(expmap[a]) < ZERO_TOLERANCE for a in axes):
             zero_components.extend((joint, 1 + a) for a in axes)
         elif axes:

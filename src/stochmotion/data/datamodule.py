@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Any
 
 import lightning as L
 import numpy as np
@@ -36,6 +37,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 from stochmotion.data import synthetic
 from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings, load_release
+from stochmotion.data.synthetic import SyntheticMotion
 from stochmotion.geometry import quat_sign_continuity, release_to_quat
 from stochmotion.project import default_cache_dir
 from stochmotion.skeleton import Skeleton, skeleton_for
@@ -51,7 +53,6 @@ def release_rows_to_quat(frames: np.ndarray) -> torch.Tensor:
     return quat_sign_continuity(quat, dim=-3).float()
 
 
-
 def spread_indices(n_available: int, n: int) -> np.ndarray:
     """`n` evenly spread indices of 0..n_available-1 (all of them if n >= n_available), sorted.
 
@@ -59,6 +60,7 @@ def spread_indices(n_available: int, n: int) -> np.ndarray:
     of evaluation and of the training curves, the evaluators' held-out clips.
     """
     return np.unique(np.linspace(0, n_available - 1, min(n, n_available)).round().astype(np.int64))
+
 
 @dataclass
 class MotionSequence:
@@ -185,7 +187,7 @@ class MotionDataModule(L.LightningDataModule):
         self.n_joints = self.skeleton.n_joints
         self.actions: tuple[str, ...] = ()
         self.release: PreparedRelease | None = None
-        self.synthetic_test: synthetic.SyntheticMotion | None = None
+        self.synthetic_test: SyntheticMotion | None = None
         self.constants: ConstantRotations | None = None
         self.train_set: WindowDataset | None = None
         self.val_set: WindowDataset | None = None
@@ -193,10 +195,12 @@ class MotionDataModule(L.LightningDataModule):
     # ------------------------------------------------------------------ loading
     def prepare_data(self) -> None:
         if self.dataset != "synthetic":
+            assert self.source is not None, "a release's source is checked in __init__"
             load_release(self.dataset, self.source, self.cache_dir, sha256=self.sha256)
 
     def load_release(self) -> PreparedRelease:
         if self.release is None:
+            assert self.source is not None, "a release's source is checked in __init__"
             self.release = load_release(self.dataset, self.source, self.cache_dir, sha256=self.sha256)
         return self.release
 
@@ -211,11 +215,14 @@ class MotionDataModule(L.LightningDataModule):
         self.val_set = WindowDataset(val, self.n_observed, self.n_predicted)
         log.info(
             "%s: %d training windows in %d sequences, %d validation windows available",
-            self.dataset, len(self.train_set), len(self.train_set.sequences), len(self.val_set),
-        )  # fmt: skip
+            self.dataset,
+            len(self.train_set),
+            len(self.train_set.sequences),
+            len(self.val_set),
+        )
 
     def _synthetic_sequences(self) -> tuple[list[MotionSequence], list[MotionSequence]]:
-        options = {"n_train": 4000, "n_val": 500, "n_test": 500, "noise_std": 0.01, "seed": 0}
+        options: dict[str, Any] = {"n_train": 4000, "n_val": 500, "n_test": 500, "noise_std": 0.01, "seed": 0}
         options.update(self.synthetic_options)
         self.actions = ("synthetic",)
 
@@ -229,13 +236,14 @@ class MotionDataModule(L.LightningDataModule):
         rows = splits[0].frames
         columns = constant_columns(rows, PrepareSettings.constant_threshold)
         self.constants = constant_rotations(columns, rows.reshape(-1, rows.shape[-1]).mean(axis=0))
-        return tuple(
+        train, val = (
             [
                 MotionSequence(f"synthetic/{name}/{i}", 0, quat, int(mode))
                 for i, (quat, mode) in enumerate(zip(release_rows_to_quat(split.frames), split.modes))
             ]
             for name, split in zip(("train", "val"), splits)
         )
+        return train, val
 
     def _release_sequences(self, release: PreparedRelease) -> tuple[list[MotionSequence], list[MotionSequence]]:
         self.actions = release.actions
@@ -262,6 +270,7 @@ class MotionDataModule(L.LightningDataModule):
 
     # -------------------------------------------------------------- dataloaders
     def train_dataloader(self) -> DataLoader:
+        assert self.train_set is not None, "setup() runs first"
         rank, ranks = self.rank_and_world()
         sampler = RandomWindowSampler(len(self.train_set), self.windows_per_epoch, self.seed, rank, ranks)
         return self._loader(self.train_set, sampler=sampler, drop_last=True)
@@ -282,6 +291,7 @@ class MotionDataModule(L.LightningDataModule):
         return self.batch_size // ranks
 
     def val_dataloader(self) -> DataLoader:
+        assert self.val_set is not None, "setup() runs first"
         n = min(self.val_windows, len(self.val_set))
         indices = spread_indices(len(self.val_set), n).tolist()
         rank, ranks = self.rank_and_world()
@@ -299,4 +309,3 @@ class MotionDataModule(L.LightningDataModule):
             generator=torch.Generator().manual_seed(self.seed),
             **kwargs,
         )
-

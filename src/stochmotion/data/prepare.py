@@ -170,13 +170,15 @@ def _prepare(
     for info in tqdm(infos, desc=f"preparing {layout.name}", unit="file"):
         data = src.read(found[info])
         arrays[info.key] = parse_release_file(data, layout.n_columns, src.display(found[info]))
-        files.append({
-            "key": info.key,
-            "member": found[info],
-            "split": info.split,
-            "frames": int(arrays[info.key].shape[0]),
-            "sha256": hashlib.sha256(data).hexdigest(),
-        })  # fmt: skip
+        files.append(
+            {
+                "key": info.key,
+                "member": found[info],
+                "split": info.split,
+                "frames": int(arrays[info.key].shape[0]),
+                "sha256": hashlib.sha256(data).hexdigest(),
+            }
+        )
 
     excluded = _test_duplicates(files) if settings.drop_test_duplicates else []
     excluded_keys = {entry["key"] for entry in excluded}
@@ -218,9 +220,12 @@ def _prepare(
     for info in kept:
         stop = start + arrays[info.key].shape[0]
         sequences[info.key] = {
-            "split": info.split, "subject": info.subject, "action": info.action,
-            "subaction": info.subaction, "span": [start, stop],
-        }  # fmt: skip
+            "split": info.split,
+            "subject": info.subject,
+            "action": info.action,
+            "subaction": info.subaction,
+            "span": [start, stop],
+        }
         start = stop
     manifest = {
         "release": layout.name,
@@ -246,10 +251,11 @@ def _prepare(
             "mean": mean.tolist(),
             "std": std.tolist(),
         },
-    }  # fmt: skip
+    }
     frames = np.concatenate([arrays[info.key] for info in kept])
-    write_directory_atomically(directory, {"frames.npy": lambda path: np.save(path, frames),
-                                           "manifest.json": json.dumps(manifest, indent=1)})  # fmt: skip
+    write_directory_atomically(
+        directory, {"frames.npy": lambda path: np.save(path, frames), "manifest.json": json.dumps(manifest, indent=1)}
+    )
 
 
 def _test_duplicates(files: list[dict]) -> list[dict]:
@@ -260,7 +266,6 @@ def _test_duplicates(files: list[dict]) -> list[dict]:
         for entry in files
         if entry["split"] == "train" and entry["sha256"] in test_by_hash
     ]
-
 
 
 def _load_prepared(directory: Path) -> PreparedRelease:

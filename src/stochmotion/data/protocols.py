@@ -150,7 +150,6 @@ def sweep_windows(release: PreparedRelease, n_predicted: int, stride: int, split
         length = len(release.frames(info.key))
         last = length - PROTOCOL_OBSERVED - n_predicted
         windows += [
-            Window(release.name, info.key, info.action, info.subaction, start)
-            for start in range(0, last + 1, stride)
+            Window(release.name, info.key, info.action, info.subaction, start) for start in range(0, last + 1, stride)
         ]
     return windows

@@ -54,16 +54,14 @@ def _raise_first_problem(data: bytes, n_columns: int, name: str) -> None:
         tokens = line.split(",")
         if len(tokens) != n_columns:
             raise DataFormatError(
-                f"{name}, line {line_number}: expected {n_columns} comma-separated numbers, "
-                f"found {len(tokens)}"
+                f"{name}, line {line_number}: expected {n_columns} comma-separated numbers, found {len(tokens)}"
             )
         for column, token in enumerate(tokens):
             try:
                 value = float(token)
             except ValueError:
                 raise DataFormatError(
-                    f"{name}, line {line_number}, column {column + 1}: expected a number, "
-                    f"found {token.strip()!r}"
+                    f"{name}, line {line_number}, column {column + 1}: expected a number, found {token.strip()!r}"
                 ) from None
             if not math.isfinite(value):
                 raise DataFormatError(

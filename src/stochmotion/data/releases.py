@@ -13,16 +13,35 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 H36M_ACTIONS = (
-    "walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning", "posing",
-    "purchases", "sitting", "sittingdown", "takingphoto", "waiting", "walkingdog", "walkingtogether",
-)  # fmt: skip
+    "walking",
+    "eating",
+    "smoking",
+    "discussion",
+    "directions",
+    "greeting",
+    "phoning",
+    "posing",
+    "purchases",
+    "sitting",
+    "sittingdown",
+    "takingphoto",
+    "waiting",
+    "walkingdog",
+    "walkingtogether",
+)
 H36M_TRAIN_SUBJECTS = (1, 6, 7, 8, 9, 11)
 H36M_TEST_SUBJECTS = (5,)
 
 CMU_ACTIONS = (
-    "basketball", "basketball_signal", "directing_traffic", "jumping", "running", "soccer",
-    "walking", "washwindow",
-)  # fmt: skip
+    "basketball",
+    "basketball_signal",
+    "directing_traffic",
+    "jumping",
+    "running",
+    "soccer",
+    "walking",
+    "washwindow",
+)
 CMU_TRAIN_FILES = (1, 2, 3, 4, 5)
 CMU_TEST_FILES = (1,)
 
@@ -57,6 +76,12 @@ def _cmu_info(split: str, action: str, number: str) -> SequenceInfo | None:
     return SequenceInfo(f"{split}/{action}/{action}_{int(number)}", split, "", action, int(number))
 
 
+def _expected(info: SequenceInfo | None) -> SequenceInfo:
+    """An entry of a layout's `expected` files: built from its own constants, never None."""
+    assert info is not None
+    return info
+
+
 @dataclass(frozen=True)
 class ReleaseLayout:
     name: str
@@ -80,7 +105,7 @@ H36M = ReleaseLayout(
     pattern=re.compile(r"(?:^|/)S(\d+)/([a-z]+)_(\d+)\.txt$"),
     parse=_h36m_info,
     expected=tuple(
-        _h36m_info(str(subject), action, str(subaction))
+        _expected(_h36m_info(str(subject), action, str(subaction)))
         for subject in sorted(H36M_TRAIN_SUBJECTS + H36M_TEST_SUBJECTS)
         for action in H36M_ACTIONS
         for subaction in (1, 2)
@@ -94,7 +119,7 @@ CMU = ReleaseLayout(
     pattern=re.compile(r"(?:^|/)(train|test)/([a-z_]+)/\2_(\d+)\.txt$"),
     parse=_cmu_info,
     expected=tuple(
-        _cmu_info(split, action, str(number))
+        _expected(_cmu_info(split, action, str(number)))
         for split, numbers in (("train", CMU_TRAIN_FILES), ("test", CMU_TEST_FILES))
         for action in CMU_ACTIONS
         for number in numbers

@@ -66,9 +66,7 @@ class Source:
         """Every file of the source, as POSIX paths relative to its root, sorted."""
         if self._zip is not None:
             return sorted(info.filename for info in self._zip.infolist() if not info.is_dir())
-        return sorted(
-            path.relative_to(self.path).as_posix() for path in self.path.rglob("*") if path.is_file()
-        )
+        return sorted(path.relative_to(self.path).as_posix() for path in self.path.rglob("*") if path.is_file())
 
     def read(self, member: str) -> bytes:
         if self._zip is not None:
@@ -149,9 +147,7 @@ def download(url: str, directory: Path, sha256: str | None = None) -> Path:
 def _verify_sha256(path: Path, expected: str, shown_as: str | None = None) -> None:
     actual = sha256_of_file(path)
     if actual != expected.lower():
-        raise DataSourceError(
-            f"{shown_as or path}: sha256 {actual} does not match the expected {expected}"
-        )
+        raise DataSourceError(f"{shown_as or path}: sha256 {actual} does not match the expected {expected}")
 
 
 def _verify_archive(path: Path, sha256: str | None, shown_as: str | None = None) -> None:

@@ -11,13 +11,15 @@ too, so the constant-column rule of SPEC 2.1 leaves the same 54 used columns.
 A sequence is ``n_observed`` frames of a shared observed motion followed by ``n_predicted``
 frames of ONE continuation, drawn with a known probability:
 
-| index | name           | p    | what the continuation does                                       |
-| ----- | -------------- | ---- | ---------------------------------------------------------------- |
-| 0     | `keep_walking` | 0.30 | the walking cycle goes on unchanged                               |
-| 1     | `left_arm_up`  | 0.20 | the gait fades to standing while the left arm rises sideways overhead |
-| 2     | `right_arm_up` | 0.20 | the same with the right arm                                       |
-| 3     | `crouch`       | 0.15 | the gait fades while hips and knees flex, the trunk leans forward, the arms reach forward and the pelvis drops about half a metre |
-| 4     | `turn`         | 0.15 | the person walks a curve to the left and stops: root yaw ramps by about 90 degrees about the vertical axis |
+| index | name           | p    | what the continuation does                                               |
+| ----- | -------------- | ---- | ------------------------------------------------------------------------ |
+| 0     | `keep_walking` | 0.30 | the walking cycle goes on unchanged                                      |
+| 1     | `left_arm_up`  | 0.20 | the gait fades to standing; the left arm rises sideways overhead         |
+| 2     | `right_arm_up` | 0.20 | the same with the right arm                                              |
+| 3     | `crouch`       | 0.15 | the gait fades; hips and knees flex, the trunk leans and the arms reach  |
+|       |                |      | forward; the pelvis drops about half a metre                             |
+| 4     | `turn`         | 0.15 | the person walks a curve to the left and stops: the root's yaw ramps by  |
+|       |                |      | about 90 degrees about the vertical axis                                 |
 
 The observed motion is a walking cycle: thighs, knees, arms and elbows swing with sinusoids of
 one stride phase, the pelvis yaws and the thorax counter-rotates; the root rises and falls with
@@ -77,12 +79,8 @@ class Mode:
 MODES: tuple[Mode, ...] = (
     Mode("keep_walking", 0.30, "the walking cycle goes on unchanged"),
     Mode("left_arm_up", 0.20, "gait fades to standing while the left arm rises sideways overhead"),
-    Mode(
-        "right_arm_up", 0.20, "gait fades to standing while the right arm rises sideways overhead"
-    ),
-    Mode(
-        "crouch", 0.15, "gait fades while hips and knees flex, trunk leans and arms reach forward"
-    ),
+    Mode("right_arm_up", 0.20, "gait fades to standing while the right arm rises sideways overhead"),
+    Mode("crouch", 0.15, "gait fades while hips and knees flex, trunk leans and arms reach forward"),
     Mode("turn", 0.15, "walks a curve to the left and stops; root yaw ramps by about 90 degrees"),
 )
 
@@ -108,9 +106,7 @@ _MODE_RAMPS = {
     "crouch": {"stop": 15, "crouch": 20},
     "turn": {"stop": 25, "turn": 20},
 }
-_RAMP_TABLE = np.array(
-    [[_MODE_RAMPS[m.name].get(c, 0) for c in _CONTROLS] for m in MODES], dtype=np.float64
-)  # (M, C)
+_RAMP_TABLE = np.array([[_MODE_RAMPS[m.name].get(c, 0) for c in _CONTROLS] for m in MODES], dtype=np.float64)  # (M, C)
 
 # Walking and pose constants (radians unless stated); one stride phase drives every swing.
 _HIP_SWING, _HIP_OFFSET = 0.30, 0.10  # thigh flexion amplitude and mean while walking
@@ -193,9 +189,7 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 # --- the generator ---------------------------------------------------------------------------
 
 
-def _render(
-    params: np.ndarray, modes: np.ndarray | None, start: int, out: np.ndarray, n_observed: int
-) -> None:
+def _render(params: np.ndarray, modes: np.ndarray | None, start: int, out: np.ndarray, n_observed: int) -> None:
     """Write the noise-free release rows of frames start .. start + F - 1 into `out`.
 
     params (N, P), modes (N,) int or None for the plain walk, out (N, 99, F) channels first,
@@ -205,9 +199,7 @@ def _render(
     """
     n, n_frames = params.shape[0], out.shape[-1]
     assert out.shape == (n, N_COLUMNS, n_frames), out.shape
-    phase0, freq, amp, arm_raise, crouch_depth, turn_angle = (
-        params[:, i : i + 1] for i in range(6)
-    )
+    phase0, freq, amp, arm_raise, crouch_depth, turn_angle = (params[:, i : i + 1] for i in range(6))
     t = np.arange(start - 1, start + n_frames, dtype=np.float64)  # (F + 1,)
     phi = phase0 + 2 * np.pi * freq * t / FPS  # (N, F + 1)
 
@@ -231,13 +223,9 @@ def _render(
     extents = []
     for hip_joint, knee_joint, foot_joint, sign in ((6, 7, 8, 1.0), (1, 2, 3, -1.0)):
         bump = ((1.0 + np.cos(phi + (0.0 if sign > 0 else np.pi) - _KNEE_PEAK_PHASE)) / 2.0) ** 3
-        hip = gait * (_HIP_OFFSET + _HIP_SWING * sign * sin_phi) + crouch * (
-            _CROUCH_HIP * crouch_depth
-        )
+        hip = gait * (_HIP_OFFSET + _HIP_SWING * sign * sin_phi) + crouch * (_CROUCH_HIP * crouch_depth)
         knee = (
-            _KNEE_REST
-            + gait * (_KNEE_WALK + _KNEE_SWING * bump)
-            + crouch * (_CROUCH_KNEE * crouch_depth - _KNEE_REST)
+            _KNEE_REST + gait * (_KNEE_WALK + _KNEE_SWING * bump) + crouch * (_CROUCH_KNEE * crouch_depth - _KNEE_REST)
         )
         put(_col(hip_joint, 0), hip)
         put(_col(knee_joint, 0), -knee)
@@ -270,18 +258,11 @@ def _render(
         elevation = _ARM_HANG + raise_w * (arm_raise - _ARM_HANG)
         abduction = -sign * (np.pi - elevation)
         flexion = crouch * _CROUCH_ARMS - sign * _ARM_SWING * gait * sin_phi
-        upper = _quat_mul(
-            _quat_mul(_axis_quat(2, -clavicle), _axis_quat(0, -flexion)), _axis_quat(2, abduction)
-        )
+        upper = _quat_mul(_quat_mul(_axis_quat(2, -clavicle), _axis_quat(0, -flexion)), _axis_quat(2, abduction))
         put(_col(shoulder, 2), -clavicle)
         for axis, value in enumerate(_release_expmap(upper)):
             put(_col(arm, axis), value)
-        bend = (
-            _ELBOW_REST
-            + _ELBOW_SWING * gait * (1.0 + sign * sin_phi) / 2.0
-            - 0.15 * raise_w
-            + 0.1 * crouch
-        )
+        bend = _ELBOW_REST + _ELBOW_SWING * gait * (1.0 + sign * sin_phi) / 2.0 - 0.15 * raise_w + 0.1 * crouch
         put(_col(elbow, 0), -bend)
 
 
@@ -290,10 +271,7 @@ def _column_runs(columns: np.ndarray) -> list[tuple[int, int, int]]:
     breaks = np.flatnonzero(np.diff(columns) != 1) + 1
     starts = np.concatenate([[0], breaks])
     stops = np.concatenate([breaks, [columns.size]])
-    return [
-        (int(columns[a]), int(columns[b - 1]) + 1, int(a))
-        for a, b in zip(starts, stops, strict=True)
-    ]
+    return [(int(columns[a]), int(columns[b - 1]) + 1, int(a)) for a, b in zip(starts, stops, strict=True)]
 
 
 @dataclass
@@ -331,7 +309,7 @@ class SyntheticMotion:
         scalar = np.ndim(i) == 0
         params = self.params[np.atleast_1d(np.asarray(i))]  # (n, P)
         n_modes = len(MODES)
-        rows = np.zeros((len(params) * n_modes, N_COLUMNS, self.n_predicted))
+        rows: np.ndarray = np.zeros((len(params) * n_modes, N_COLUMNS, self.n_predicted))
         _render(
             np.repeat(params, n_modes, axis=0),
             np.tile(np.arange(n_modes), len(params)),
@@ -350,10 +328,7 @@ def _check_probabilities(probabilities: tuple[float, ...] | None) -> np.ndarray:
     p = np.asarray(probabilities, dtype=np.float64)
     names = ", ".join(m.name for m in MODES)
     if p.shape != (len(MODES),):
-        raise ValueError(
-            f"probabilities must have one value per mode ({len(MODES)}: {names}), "
-            f"got shape {p.shape}"
-        )
+        raise ValueError(f"probabilities must have one value per mode ({len(MODES)}: {names}), got shape {p.shape}")
     if not np.all(np.isfinite(p)) or np.any(p < 0):
         raise ValueError(f"probabilities must be finite and non-negative, got {p.tolist()}")
     if abs(p.sum() - 1.0) > 1e-6:
@@ -388,9 +363,7 @@ def generate(
     p = _check_probabilities(probabilities)
     params_rng, observed_rng, mode_rng, future_rng = np.random.default_rng(seed).spawn(4)
 
-    params = _PARAM_LOW + (_PARAM_HIGH - _PARAM_LOW) * params_rng.random(
-        (n_sequences, len(PARAM_NAMES))
-    )
+    params = _PARAM_LOW + (_PARAM_HIGH - _PARAM_LOW) * params_rng.random((n_sequences, len(PARAM_NAMES)))
     cumulative = np.cumsum(p)
     cumulative[-1] = np.inf  # never index past the last mode on rounding
     modes = np.searchsorted(cumulative, mode_rng.random(n_sequences), side="right").astype(np.int64)
@@ -435,9 +408,7 @@ def nearest_mode(future: np.ndarray, templates: np.ndarray) -> np.ndarray:
     g = templates[..., 3:].reshape(templates.shape[:-2] + (-1,))  # (..., M, D)
     # |f - g|^2 = |f|^2 - 2 f.g + |g|^2, without materialising (..., K, M, D)
     dist = (
-        (f * f).sum(-1)[..., :, None]
-        - 2.0 * (f @ np.swapaxes(g, -1, -2))
-        + (g * g).sum(-1)[..., None, :]
+        (f * f).sum(-1)[..., :, None] - 2.0 * (f @ np.swapaxes(g, -1, -2)) + (g * g).sum(-1)[..., None, :]
     )  # (..., K, M)
     return np.argmin(dist, axis=-1).astype(np.int64)
 
@@ -455,9 +426,7 @@ def joint_positions(frames: np.ndarray) -> np.ndarray:
     return 1000.0 * H36M_SKELETON.forward_kinematics_expmap(rows).numpy()
 
 
-def plot_modes(
-    path: str, seed: int = 0, n_observed: int = 16, n_predicted: int = 60, every: int = 6
-) -> None:
+def plot_modes(path: str, seed: int = 0, n_observed: int = 16, n_predicted: int = 60, every: int = 6) -> None:
     """Draw one strip per mode: the last observed pose, then every `every`-th predicted pose."""
     import matplotlib
 
@@ -475,9 +444,7 @@ def plot_modes(
     fig, axes = plt.subplots(len(MODES), 1, figsize=(1.3 * (len(picks) + 1), 2.6 * len(MODES)))
     for ax, mode, rows in zip(axes, MODES, templates, strict=True):
         seq = np.concatenate([last[None], rows[picks]])  # (S, 99)
-        height = np.concatenate(
-            [[0.0], np.cumsum(rows[:, 1])[picks]]
-        )  # root rise from last observed
+        height = np.concatenate([[0.0], np.cumsum(rows[:, 1])[picks]])  # root rise from last observed
         pos = joint_positions(seq)  # (S, 32, 3)
         for s, p in enumerate(pos):
             u = p[:, 0] * np.cos(view) + p[:, 2] * np.sin(view) + 900.0 * s

@@ -48,9 +48,16 @@ log = logging.getLogger(__name__)
 
 CURVES_FILE = "curves.csv"
 COLUMNS = (
-    "step", "checkpoint", "latent_diversity_mean", "latent_diversity_std", "diversity",
-    "quality", "n_conditions", "k", "source",
-)  # fmt: skip
+    "step",
+    "checkpoint",
+    "latent_diversity_mean",
+    "latent_diversity_std",
+    "diversity",
+    "quality",
+    "n_conditions",
+    "k",
+    "source",
+)
 _STEP = re.compile(r"step(\d+)")
 
 
@@ -102,7 +109,9 @@ def curve_point(model, observed: torch.Tensor, steps: int, k: int, seed: int = 0
     }
 
 
-def checkpoint_quality(model, observed: torch.Tensor, future: torch.Tensor, epochs: int, inputs, seed: int = 0) -> float:
+def checkpoint_quality(
+    model, observed: torch.Tensor, future: torch.Tensor, epochs: int, inputs, seed: int = 0
+) -> float:
     """Quality (SPEC 5) of one checkpoint: one generated future per condition against the true ones.
 
     `inputs`: the data's `EvaluatorInput`, through which the classifier reads both classes.
@@ -113,7 +122,9 @@ def checkpoint_quality(model, observed: torch.Tensor, future: torch.Tensor, epoc
         torch.manual_seed(seed)
         generated = model.sample(observed, 1, future.shape[1]).quaternions[:, 0].float()  # (N, T, J, 4)
     config = QualityClassifierConfig(n_per_class=len(future), epochs=epochs)
-    _, metadata = train_quality_classifier(future.float(), generated, seed=seed, config=config, progress=False, inputs=inputs)
+    _, metadata = train_quality_classifier(
+        future.float(), generated, seed=seed, config=config, progress=False, inputs=inputs
+    )
     return float(metadata["quality"])
 
 
@@ -158,8 +169,15 @@ class TrainingCurves(Callback):
         at_start: also measure the untrained model at step 0.
     """
 
-    def __init__(self, path: str, every_n_train_steps: int = 100, n_conditions: int = 50, k: int = 50,
-                 seed: int = 0, at_start: bool = True):  # fmt: skip
+    def __init__(
+        self,
+        path: str,
+        every_n_train_steps: int = 100,
+        n_conditions: int = 50,
+        k: int = 50,
+        seed: int = 0,
+        at_start: bool = True,
+    ):
         if every_n_train_steps < 1 or n_conditions < 1 or k < 2:
             raise ValueError("training_curves: every_n_train_steps >= 1, n_conditions >= 1 and k >= 2 are needed")
         self.path = Path(path)
@@ -170,14 +188,18 @@ class TrainingCurves(Callback):
 
     def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
         if stage == "fit" and trainer.is_global_zero:
-            self._observed, future = validation_conditions(trainer.datamodule, self.n_conditions)
+            # Lightning's data connector sets trainer.datamodule at run time; Trainer does not declare it.
+            datamodule = trainer.datamodule  # type: ignore[attr-defined]
+            self._observed, future = validation_conditions(datamodule, self.n_conditions)
             self._steps = future.shape[1]
 
     def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if self.at_start and trainer.global_step == 0:
             self._record(trainer, pl_module)
 
-    def on_train_batch_end(self, trainer: L.Trainer, pl_module: L.LightningModule, outputs, batch, batch_idx: int) -> None:
+    def on_train_batch_end(
+        self, trainer: L.Trainer, pl_module: L.LightningModule, outputs, batch, batch_idx: int
+    ) -> None:
         if trainer.global_step > 0 and trainer.global_step % self.every == 0:
             self._record(trainer, pl_module)
 
@@ -198,9 +220,16 @@ class TrainingCurves(Callback):
 # ------------------------------------------------------------------------------ offline
 
 
-def curves_from_checkpoints(run_dir: Path, n_conditions: int = 50, k: int = 50, quality: bool = False,
-                            quality_n: int = 500, quality_epochs: int = 5, overwrite: bool = False,
-                            seed: int = 0) -> Path:  # fmt: skip
+def curves_from_checkpoints(
+    run_dir: Path,
+    n_conditions: int = 50,
+    k: int = 50,
+    quality: bool = False,
+    quality_n: int = 500,
+    quality_epochs: int = 5,
+    overwrite: bool = False,
+    seed: int = 0,
+) -> Path:
     """Fill RUN_DIR/curves.csv from the run's periodic checkpoints; returns the file's path.
 
     Rows already there are kept (their latent diversity and diversity are not recomputed unless
@@ -228,6 +257,9 @@ def curves_from_checkpoints(run_dir: Path, n_conditions: int = 50, k: int = 50, 
     rows = read_curves(path)
     for checkpoint in checkpoints:
         step = checkpoint_step(checkpoint)
+        if step is None:  # rows are keyed and sorted by step
+            log.warning("%s: no step<N> in its name; skipped", checkpoint)
+            continue
         row = rows.get(step, {})
         todo_point = overwrite or not row.get("diversity")
         todo_quality = quality and (overwrite or not row.get("quality"))
@@ -246,11 +278,15 @@ def curves_from_checkpoints(run_dir: Path, n_conditions: int = 50, k: int = 50, 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m stochmotion.evaluation.curves", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m stochmotion.evaluation.curves", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("runs", nargs="+", help="training run directories")
     parser.add_argument("--n-conditions", type=int, default=50)
     parser.add_argument("--k", type=int, default=50)
-    parser.add_argument("--quality", action="store_true", help="also train a real-vs-generated classifier per checkpoint")
+    parser.add_argument(
+        "--quality", action="store_true", help="also train a real-vs-generated classifier per checkpoint"
+    )
     parser.add_argument("--quality-n", type=int, default=500, help="real and generated motions per checkpoint")
     parser.add_argument("--quality-epochs", type=int, default=5)
     parser.add_argument("--overwrite", action="store_true", help="recompute rows that are already there")
@@ -259,8 +295,9 @@ def main(argv: list[str] | None = None) -> int:
     failed = 0
     for run in args.runs:
         try:
-            path = curves_from_checkpoints(Path(run), args.n_conditions, args.k, args.quality, args.quality_n,
-                                           args.quality_epochs, args.overwrite)  # fmt: skip
+            path = curves_from_checkpoints(
+                Path(run), args.n_conditions, args.k, args.quality, args.quality_n, args.quality_epochs, args.overwrite
+            )
             print(path)
         except (FileNotFoundError, ValueError) as error:
             print(f"error: {run}: {error}", file=sys.stderr)

@@ -30,6 +30,7 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -59,7 +60,6 @@ from stochmotion.skeleton import H36M_POSITION_JOINTS, Skeleton, in_frame_chunks
 log = logging.getLogger(__name__)
 
 EULER_FRAMES = max(EULER_HORIZON_FRAMES) + 1  # 25 predicted frames, up to 1000 ms
-
 
 
 # ----------------------------------------------------------------------------- methods
@@ -98,6 +98,8 @@ class BaselineMethod(Method):
 
 class TrainedMethod(Method):
     """A trained `stochmotion.model.Backbone`."""
+
+    checkpoint: Path | None = None  # the file it was loaded from, where known (`load_run`)
 
     def __init__(self, model, name: str):
         self.model = model.eval()
@@ -146,6 +148,7 @@ def build_conditions(datamodule: MotionDataModule, n_conditions: int, stride: in
     sequences = evaluation_sequences(datamodule)
     if datamodule.dataset == "synthetic":
         test = datamodule.synthetic_test
+        assert test is not None, "evaluation_sequences sets the synthetic data up"
         quat = torch.stack(list(sequences.values()))  # (P, t + T, J, 4)
         n = min(n_conditions, len(quat))
         return Conditions(
@@ -188,7 +191,9 @@ def build_conditions(datamodule: MotionDataModule, n_conditions: int, stride: in
 # ----------------------------------------------------------------------------- helpers
 
 
-def sample_in_chunks(method: Method, observed: torch.Tensor, k: int, steps: int, chunk: int, desc: str, **options) -> torch.Tensor:
+def sample_in_chunks(
+    method: Method, observed: torch.Tensor, k: int, steps: int, chunk: int, desc: str, **options
+) -> torch.Tensor:
     """Batched sampling over conditions (all K samples of a condition at once), with a progress bar."""
     parts = []
     for start in tqdm(range(0, len(observed), chunk), desc=desc, unit="batch", leave=False):
@@ -262,7 +267,12 @@ def evaluate_method(
     # Every sample-based number below is computed from the float32 arrays saved above.
     saved = {key: torch.from_numpy(value).double() for key, value in samples.items() if value.dtype == np.float32}
     joints = position_joints(dataset, skeleton)
-    result: dict = {"method": method.name, "dataset": dataset, "k": options.k, "n_conditions": len(conditions.window_id)}
+    result: dict = {
+        "method": method.name,
+        "dataset": dataset,
+        "k": options.k,
+        "n_conditions": len(conditions.window_id),
+    }
 
     diversity = M.Diversity()
     diversity.update(saved["pred_quat"])
@@ -270,16 +280,16 @@ def evaluate_method(
     for name, metric in (("apd", M.APD(joints=joints)),):
         metric.update(saved["pred_pos"])
         result[name] = scalar(metric.compute())
-    for name, metric in (("ade", M.ADE(joints=joints)), ("fde", M.FDE(joints=joints))):
-        metric.update(saved["pred_pos"], saved["gt_pos"])
-        result[name] = scalar(metric.compute())
+    for name, displacement in (("ade", M.ADE(joints=joints)), ("fde", M.FDE(joints=joints))):
+        displacement.update(saved["pred_pos"], saved["gt_pos"])
+        result[name] = scalar(displacement.compute())
 
     pool_pos = positions(skeleton, torch.cat([conditions.pool_obs_quat[:, -1:], conditions.pool_gt_quat], 1)).double()
     groups = M.multimodal_indices(pool_pos[:, 0], threshold=options.mm_threshold, joints=joints)
     futures = [pool_pos[groups[i], 1:] for i in conditions.pool_index]  # N x (M_i, T, J, 3)
-    for name, metric in (("mmade", M.MMADE(joints=joints)), ("mmfde", M.MMFDE(joints=joints))):
-        metric.update(saved["pred_pos"], futures)
-        result[name] = scalar(metric.compute())
+    for name, multimodal in (("mmade", M.MMADE(joints=joints)), ("mmfde", M.MMFDE(joints=joints))):
+        multimodal.update(saved["pred_pos"], futures)
+        result[name] = scalar(multimodal.compute())
     result["mm_futures_per_condition"] = float(np.mean([len(f) for f in futures]))
 
     cmd = M.CMD(n_frames=horizon, num_classes=len(conditions.actions), joints=joints)
@@ -301,6 +311,7 @@ def evaluate_method(
         result["mode_frequencies"] = [float(f) for f in summary["frequencies"]]
         notes["mode_divergence"] = "total variation distance between pooled sampled mode frequencies and the true ones"
         samples["pred_mode"] = labels
+        assert conditions.true_modes is not None, "the synthetic conditions have both templates and true modes"
         samples["true_mode"] = conditions.true_modes
 
     if "inception" in extras:
@@ -333,7 +344,7 @@ def evaluate_method(
 def _latent_metrics(method: Method, conditions: Conditions, options: EvaluationOptions, notes: dict) -> dict:
     states = method.initial_states(conditions.obs_quat, options.k)
     norms = method.noise_weight_norms()
-    out = {"latent_diversity": None, "noise_weight_ratio": None}
+    out: dict[str, Any] = {"latent_diversity": None, "noise_weight_ratio": None}
     if states is None:
         notes["latent_diversity"] = f"{method.name} has no decoder initial state"
     else:
@@ -354,19 +365,29 @@ def _elbo(method: Method, conditions: Conditions, options: EvaluationOptions, no
         notes["kl_train_final"] = f"{method.name} was not trained"
     metric = M.ELBO()
     for start in range(0, len(conditions.pool_obs_quat), 256):
-        terms = method.elbo_terms(conditions.pool_obs_quat[start : start + 256], conditions.pool_gt_quat[start : start + 256])
+        terms = method.elbo_terms(
+            conditions.pool_obs_quat[start : start + 256], conditions.pool_gt_quat[start : start + 256]
+        )
         if terms is None:
             notes["elbo"] = notes["kl_test"] = f"{method.name} has no posterior reconstruction"
             return out
         metric.update(terms[0].double(), terms[1].double())
     summary = metric.compute()
-    out.update(elbo=scalar(summary["elbo"]), kl_test=scalar(summary["kl"]), reconstruction_test=scalar(summary["reconstruction"]))
-    notes["elbo"] = f"posterior reconstruction + KL per test window, over all {len(conditions.pool_obs_quat)} test windows"
+    out.update(
+        elbo=scalar(summary["elbo"]),
+        kl_test=scalar(summary["kl"]),
+        reconstruction_test=scalar(summary["reconstruction"]),
+    )
+    notes["elbo"] = (
+        f"posterior reconstruction + KL per test window, over all {len(conditions.pool_obs_quat)} test windows"
+    )
     return out
 
 
-def _decomposition(method: Method, conditions: Conditions, horizon: int, options: EvaluationOptions, notes: dict) -> dict:
-    out = {"diversity_z_only": None, "diversity_index_only": None}
+def _decomposition(
+    method: Method, conditions: Conditions, horizon: int, options: EvaluationOptions, notes: dict
+) -> dict:
+    out: dict[str, Any] = {"diversity_z_only": None, "diversity_index_only": None}
     if not method.samples_index_sets:
         notes["diversity_z_only"] = notes["diversity_index_only"] = f"{method.name} samples no index sets"
         return out
@@ -381,7 +402,11 @@ def _decomposition(method: Method, conditions: Conditions, horizon: int, options
 def _euler(method: Method, datamodule: MotionDataModule, t: int, options: EvaluationOptions) -> tuple[dict, dict]:
     """Best-of-K Euler error (S-MSE) on the standard windows, per action and horizon (ms)."""
     release = datamodule.load_release()
-    errors, arrays = {}, {key: [] for key in ("euler_action", "euler_window_id", "euler_gt_expmap", "euler_pred_expmap", "euler_reference")}
+    errors: dict[str, dict[str, float]] = {}
+    arrays: dict[str, list] = {
+        key: []
+        for key in ("euler_action", "euler_window_id", "euler_gt_expmap", "euler_pred_expmap", "euler_reference")
+    }
     for action, windows in tqdm(standard_windows(release).items(), desc="euler windows", unit="action", leave=False):
         observed, future, reference = euler_window_arrays(release, windows, EULER_FRAMES)
         obs_quat = release_rows_to_quat(observed[:, -t:])  # the model sees the last t of the 50
@@ -416,7 +441,9 @@ def evaluate(cfg: DictConfig) -> dict:
         output_dir = run_dir / "eval"
         refuse_overwrite(output_dir, cfg.get("overwrite", False))
         method, datamodule, run_metrics, checkpoints = load_run(run_dir, cfg.get("checkpoint"), cfg.get("data_source"))
-        generators = [(path.stem, TrainedMethod(load_model(path), method.name)) for path in checkpoints]
+        generators: list[tuple[str, Method]] = [
+            (path.stem, TrainedMethod(load_model(path), method.name)) for path in checkpoints
+        ]
         kl_train_final = run_metrics.get("kl_train_final")
         provenance = {"run_dir": str(run_dir), "checkpoint": str(method.checkpoint)}
     elif cfg.get("baseline") is not None:
@@ -445,7 +472,9 @@ def load_model(checkpoint: Path):
     try:
         return Backbone.load(checkpoint, map_location="cpu").eval()
     except Exception as error:  # torch and Lightning raise many kinds for a bad file
-        raise ValueError(f"{checkpoint}: not a readable checkpoint of a stochmotion model ({type(error).__name__}: {error})") from error
+        raise ValueError(
+            f"{checkpoint}: not a readable checkpoint of a stochmotion model ({type(error).__name__}: {error})"
+        ) from error
 
 
 def load_run(run_dir: Path, checkpoint: str | None, data_source: str | None):
@@ -456,13 +485,20 @@ def load_run(run_dir: Path, checkpoint: str | None, data_source: str | None):
         raise ValueError(f"run_dir={run_dir} is not a training run: it has no {CONFIG_FILE} (train.py writes one)")
     run_cfg = load_run_config(run_dir)
     run_metrics = json.loads((run_dir / METRICS_FILE).read_text()) if (run_dir / METRICS_FILE).is_file() else {}
-    candidates = [checkpoint, run_metrics.get("best_checkpoint"), run_dir / "checkpoints" / "best.ckpt", run_dir / "checkpoints" / "last.ckpt"]
+    candidates = [
+        checkpoint,
+        run_metrics.get("best_checkpoint"),
+        run_dir / "checkpoints" / "best.ckpt",
+        run_dir / "checkpoints" / "last.ckpt",
+    ]
     chosen = next((Path(c) for c in candidates if c and Path(c).is_file()), None)
     if chosen is None:
-        raise ValueError(f"run_dir={run_dir} has no checkpoint (looked for {', '.join(str(c) for c in candidates if c)})")
+        raise ValueError(
+            f"run_dir={run_dir} has no checkpoint (looked for {', '.join(str(c) for c in candidates if c)})"
+        )
     method = TrainedMethod(load_model(chosen), method_name(run_cfg))
     method.checkpoint = chosen
-    data = OmegaConf.to_container(run_cfg.data, resolve=True)
+    data = cast(dict, OmegaConf.to_container(run_cfg.data, resolve=True))
     if data_source:
         data["source"] = data_source
     datamodule = instantiate(data, _convert_="all")
@@ -498,7 +534,9 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
         t, horizon = conditions.obs_quat.shape[1], conditions.gt_quat.shape[1]
         lengths = {key: len(sequence) for key, sequence in conditions.sequences.items()}
         seed = int(cfg.get("quality_seed", 0))
-        split = quality_split(lengths, t, horizon, int(cfg.get("quality_n", 2000)), cfg.get("quality_block_frames"), seed=seed)
+        split = quality_split(
+            lengths, t, horizon, int(cfg.get("quality_n", 2000)), cfg.get("quality_block_frames"), seed=seed
+        )
         n = len(split.real)
         parts = [np.arange(k, n, len(generators)) for k in range(len(generators))]
         observed = split.conditions(conditions.sequences)  # (n, t, J, 4)
@@ -509,15 +547,22 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
         groups = split.groups()
         groups = torch.cat((groups[:n], groups[n:][torch.from_numpy(np.concatenate(parts))]))
         _, metadata = train_quality_classifier(
-            split.real_futures(conditions.sequences), generated, seed=seed,
+            split.real_futures(conditions.sequences),
+            generated,
+            seed=seed,
             checkpoint_names=[name for name, _ in generators],
-            output_dir=output_dir, overwrite=bool(cfg.get("overwrite", False)), inputs=inputs, groups=groups,
+            output_dir=output_dir,
+            overwrite=bool(cfg.get("overwrite", False)),
+            inputs=inputs,
+            groups=groups,
             folds=min(int(cfg.get("quality_folds", 1)), split.n_groups),
-        )  # fmt: skip
-        note = (f"1 - held-out accuracy of a real-vs-generated GRU classifier on {n} real test futures + {n} "
-                f"generated ones from {len(generators)} generator(s), for conditions in test windows sharing no frame "
-                f"with the real ones (held out by sequence: {metadata['held_out_split']}); "
-                f"classifier and curve in {output_dir}")  # fmt: skip
+        )
+        note = (
+            f"1 - held-out accuracy of a real-vs-generated GRU classifier on {n} real test futures + {n} "
+            f"generated ones from {len(generators)} generator(s), for conditions in test windows sharing no frame "
+            f"with the real ones (held out by sequence: {metadata['held_out_split']}); "
+            f"classifier and curve in {output_dir}"
+        )
         return float(metadata["quality"]), {"quality": note}
 
     return compute
@@ -526,9 +571,7 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
 def refuse_overwrite(output_dir: Path, overwrite: bool) -> None:
     existing = [output_dir / name for name in ("metrics.json", "samples.npz") if (output_dir / name).exists()]
     if existing and not overwrite:
-        raise FileExistsError(
-            f"{existing[0]} already exists; choose another output directory or pass overwrite=true"
-        )
+        raise FileExistsError(f"{existing[0]} already exists; choose another output directory or pass overwrite=true")
 
 
 def write_outputs(output_dir: Path, metrics: dict, samples: dict) -> None:

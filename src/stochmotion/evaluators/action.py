@@ -34,7 +34,6 @@ The data, the fit loop, seeding and the folder writes are `stochmotion.evaluator
 the command line is `stochmotion.evaluators.cli`'s.
 """
 
-
 from __future__ import annotations
 
 import dataclasses
@@ -76,8 +75,6 @@ log = logging.getLogger(__name__)
 FORMAT_VERSION = 2
 
 
-
-
 LABEL_SOURCES = ("action", "mode")
 
 
@@ -104,9 +101,7 @@ class ActionClassifierConfig:
         if self.n_frames < 2 or self.epochs < 1 or self.batch_size < 1 or self.n_val_windows < 1:
             raise ValueError(f"invalid action classifier config: {self}")
         if self.n_train_windows is not None and self.n_train_windows < 1:
-            raise ValueError(
-                f"n_train_windows={self.n_train_windows}; expected a positive number or None"
-            )
+            raise ValueError(f"n_train_windows={self.n_train_windows}; expected a positive number or None")
 
     def to_dict(self) -> dict:
         return {**dataclasses.asdict(self), "channels": list(self.channels)}
@@ -168,10 +163,7 @@ class ActionClassifier(nn.Module):
         self.eval()
         try:
             parameter = next(self.parameters())
-            chunks = [
-                self(chunk.to(parameter.device)).softmax(dim=-1).cpu()
-                for chunk in motions.split(batch_size)
-            ]
+            chunks = [self(chunk.to(parameter.device)).softmax(dim=-1).cpu() for chunk in motions.split(batch_size)]
         finally:
             self.train(was_training)
         return torch.cat(chunks) if chunks else motions.new_zeros(0, len(self.classes))
@@ -196,9 +188,7 @@ class ActionClassifier(nn.Module):
         )
 
     @classmethod
-    def load(
-        cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu"
-    ) -> ActionClassifier:
+    def load(cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu") -> ActionClassifier:
         """Load a classifier folder written by `load_or_train`, in eval mode."""
         saved, metadata = read_saved_classifier(directory, map_location)
         arguments = dict(saved["arguments"])
@@ -224,14 +214,10 @@ def class_names(datamodule: MotionDataModule, label_source: str) -> tuple[str, .
         raise ValueError(f"label_source={label_source!r}; expected one of {LABEL_SOURCES}")
     if label_source == "mode":
         if datamodule.dataset != "synthetic":
-            raise ValueError(
-                f"label_source='mode' needs the synthetic dataset (it has no modes: {datamodule.dataset})"
-            )
+            raise ValueError(f"label_source='mode' needs the synthetic dataset (it has no modes: {datamodule.dataset})")
         return tuple(mode.name for mode in MODES)
     if datamodule.dataset == "synthetic":
-        raise ValueError(
-            "the synthetic data has a single action; use label_source='mode' to classify its modes"
-        )
+        raise ValueError("the synthetic data has a single action; use label_source='mode' to classify its modes")
     datamodule.setup()
     if len(datamodule.actions) < 2:
         raise ValueError(
@@ -257,12 +243,7 @@ def train_action_classifier(
     """
     (train_x, train_y), (val_x, val_y) = train, val
     for name, x, y in (("train", train_x, train_y), ("val", val_x, val_y)):
-        if (
-            x.ndim != 4
-            or x.shape[1:] != (config.n_frames,) + train_x.shape[2:]
-            or x.shape[-1] != 3
-            or len(x) != len(y)
-        ):
+        if x.ndim != 4 or x.shape[1:] != (config.n_frames,) + train_x.shape[2:] or x.shape[-1] != 3 or len(x) != len(y):
             raise ValueError(
                 f"{name}: expected positions (N, {config.n_frames}, J, 3) with N labels, "
                 f"got {tuple(x.shape)} and {tuple(y.shape)}"
@@ -274,10 +255,17 @@ def train_action_classifier(
             config, classes, train_x.shape[2], None if inputs is None else inputs.to_dict()
         ).to(device)
         curve = fit_classifier(
-            classifier.network, (train_x, train_y), (val_x, val_y),
-            epochs=config.epochs, batch_size=config.batch_size, lr=config.lr,
-            weight_decay=config.weight_decay, seed=seed, progress=progress, description="action classifier",
-        )  # fmt: skip
+            classifier.network,
+            (train_x, train_y),
+            (val_x, val_y),
+            epochs=config.epochs,
+            batch_size=config.batch_size,
+            lr=config.lr,
+            weight_decay=config.weight_decay,
+            seed=seed,
+            progress=progress,
+            description="action classifier",
+        )
     return classifier.cpu().eval(), curve
 
 
@@ -294,10 +282,12 @@ def training_clips(
     made from the clips' quaternions by the data module's `EvaluatorInput`.
     """
     inputs = evaluator_input(datamodule)
+    train_set, val_set = datamodule.train_set, datamodule.val_set
+    assert train_set is not None and val_set is not None, "evaluator_input sets the data module up"
     splits = {
-        "train": (datamodule.train_set, random_indices(len(datamodule.train_set), config.n_train_windows, seed)),
-        "val": (datamodule.val_set, torch.from_numpy(spread_indices(len(datamodule.val_set), config.n_val_windows))),
-    }  # fmt: skip
+        "train": (train_set, random_indices(len(train_set), config.n_train_windows, seed)),
+        "val": (val_set, torch.from_numpy(spread_indices(len(val_set), config.n_val_windows))),
+    }
     data, counts = {}, {}
     for split, (dataset, indices) in splits.items():
         quat, labels = window_clips(dataset, indices, config.n_frames)
@@ -356,8 +346,15 @@ def load_or_train(
     data, counts = training_clips(datamodule, config, seed, label_source, classes)
     inputs = evaluator_input(datamodule)
     classifier, curve = train_action_classifier(
-        data["train"], data["val"], classes, config, seed, inputs=inputs, device=device, progress=progress,
-    )  # fmt: skip
+        data["train"],
+        data["val"],
+        classes,
+        config,
+        seed,
+        inputs=inputs,
+        device=device,
+        progress=progress,
+    )
     classifier.metadata = {
         "kind": "action_classifier",
         "format_version": FORMAT_VERSION,
@@ -389,4 +386,3 @@ def load_or_train(
     )
     classifier.metadata["directory"] = str(directory)
     return classifier
-

@@ -15,6 +15,7 @@ import dataclasses
 import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -45,17 +46,13 @@ def action_main(argv: list[str] | None = None) -> int:
         description="Train (or load from the cache) the action classifier of a dataset, for the Inception Score.",
     )
     parser.add_argument("--dataset", required=True, choices=("h36m", "cmu", "synthetic"))
-    parser.add_argument(
-        "--source", default=None, help="zip archive, unpacked folder or URL of the release"
-    )
+    parser.add_argument("--source", default=None, help="zip archive, unpacked folder or URL of the release")
     parser.add_argument(
         "--cache-dir",
         default=default_cache_dir(),
         help="default: $STOCHMOTION_CACHE or .cache/stochmotion",
     )
-    parser.add_argument(
-        "--scale", default="cpu", choices=sorted(SCALES), help="sizes and widths (default cpu)"
-    )
+    parser.add_argument("--scale", default="cpu", choices=sorted(SCALES), help="sizes and widths (default cpu)")
     parser.add_argument("--epochs", type=_positive, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -64,9 +61,7 @@ def action_main(argv: list[str] | None = None) -> int:
         default=None,
         help="training clips (default: the scale's)",
     )
-    parser.add_argument(
-        "--val-windows", type=_positive, default=None, help="held-out clips (default: the scale's)"
-    )
+    parser.add_argument("--val-windows", type=_positive, default=None, help="held-out clips (default: the scale's)")
     parser.add_argument(
         "--frames",
         type=_positive,
@@ -99,9 +94,7 @@ def action_main(argv: list[str] | None = None) -> int:
         default=None,
         help="torch CPU threads (1 is fastest on a busy machine)",
     )
-    parser.add_argument(
-        "--retrain", action="store_true", help="train again and replace the cached classifier"
-    )
+    parser.add_argument("--retrain", action="store_true", help="train again and replace the cached classifier")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     if args.threads:
@@ -112,30 +105,38 @@ def action_main(argv: list[str] | None = None) -> int:
 
     overrides = {
         name: value
-        for name, value in (("epochs", args.epochs), ("n_train_windows", args.train_windows),
-                            ("n_val_windows", args.val_windows), ("n_frames", args.frames))
+        for name, value in (
+            ("epochs", args.epochs),
+            ("n_train_windows", args.train_windows),
+            ("n_val_windows", args.val_windows),
+            ("n_frames", args.frames),
+        )
         if value is not None
-    }  # fmt: skip
+    }
     try:
         config = dataclasses.replace(SCALES[args.scale], **overrides)
         # Real clips need no observed part before them (more windows); the synthetic
         # sequences are generated with the data module's observed part, then a mode.
-        observed = {} if args.dataset == "synthetic" else {"n_observed": 0}
+        observed: dict[str, Any] = {} if args.dataset == "synthetic" else {"n_observed": 0}
         datamodule = MotionDataModule(
-            dataset=args.dataset, source=args.source, cache_dir=args.cache_dir,
-            n_predicted=config.n_frames, val_fraction=args.val_fraction,
-            val_subjects=args.val_subjects or None, **observed,
-        )  # fmt: skip
-        labels = args.labels or ("mode" if args.dataset == "synthetic" else "action")
-        classifier = load_or_train(
-            datamodule, args.cache_dir, config, args.seed, labels, args.retrain, args.device
+            dataset=args.dataset,
+            source=args.source,
+            cache_dir=args.cache_dir,
+            n_predicted=config.n_frames,
+            val_fraction=args.val_fraction,
+            val_subjects=args.val_subjects or None,
+            **observed,
         )
+        labels = args.labels or ("mode" if args.dataset == "synthetic" else "action")
+        classifier = load_or_train(datamodule, args.cache_dir, config, args.seed, labels, args.retrain, args.device)
     except (ValueError, FileNotFoundError, DataFormatError, DataSourceError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
     metadata = classifier.metadata
-    print(f"held-out accuracy: {metadata['held_out_accuracy']:.4f} "
-          f"({metadata['windows']['val']['windows']} clips, {len(metadata['classes'])} classes, seed {metadata['seed']})")  # fmt: skip
+    print(
+        f"held-out accuracy: {metadata['held_out_accuracy']:.4f} "
+        f"({metadata['windows']['val']['windows']} clips, {len(metadata['classes'])} classes, seed {metadata['seed']})"
+    )
     print(f"classifier: {metadata['directory']}")
     print(f"metadata: {Path(metadata['directory']) / METADATA_FILE}")
     return 0
@@ -173,8 +174,12 @@ def quality_main(argv: list[str] | None = None) -> int:
         description="Train the real-vs-generated classifier of one method and print its held-out accuracy "
         "(Quality = 1 - accuracy).",
     )
-    parser.add_argument("--generated", nargs="+", required=True,
-                        help="one file per training checkpoint, each with generated motions (N_k, T, J, 4)")  # fmt: skip
+    parser.add_argument(
+        "--generated",
+        nargs="+",
+        required=True,
+        help="one file per training checkpoint, each with generated motions (N_k, T, J, 4)",
+    )
     parser.add_argument("--real", help="a file of real motions (N, T, ...); default: drawn from --dataset")
     parser.add_argument(
         "--dataset",
@@ -182,21 +187,13 @@ def quality_main(argv: list[str] | None = None) -> int:
         help="the motions' dataset: its skeleton and constant rotations convert quaternions (needed for them), "
         "and without --real the real motions are drawn from it",
     )
-    parser.add_argument(
-        "--source", default=None, help="with --dataset: the release's zip, folder or URL"
-    )
+    parser.add_argument("--source", default=None, help="with --dataset: the release's zip, folder or URL")
     parser.add_argument("--cache-dir", default=default_cache_dir())
-    parser.add_argument(
-        "--split", default="train", choices=("train", "val"), help="with --dataset: which split"
-    )
+    parser.add_argument("--split", default="train", choices=("train", "val"), help="with --dataset: which split")
     parser.add_argument("--key", default=None, help="array name inside .pt dicts / .npz files")
-    parser.add_argument(
-        "--out", required=True, help="output folder for model.pt, metadata.json, curve.csv"
-    )
+    parser.add_argument("--out", required=True, help="output folder for model.pt, metadata.json, curve.csv")
     parser.add_argument("--scale", default="cpu", choices=sorted(QUALITY_SCALES))
-    parser.add_argument(
-        "--n-per-class", type=int, default=None, help="default: the scale's (2000 cpu, 25000 paper)"
-    )
+    parser.add_argument("--n-per-class", type=int, default=None, help="default: the scale's (2000 cpu, 25000 paper)")
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--held-out-fraction", type=float, default=0.2)
@@ -218,13 +215,9 @@ def quality_main(argv: list[str] | None = None) -> int:
         if args.n_per_class is not None:
             config = dataclasses.replace(config, n_per_class=args.n_per_class)
         parts = [load_motions(path, args.key) for path in args.generated]
-        generated, origin, names = concatenate_generated(
-            parts, [Path(p).stem for p in args.generated]
-        )
+        generated, origin, names = concatenate_generated(parts, [Path(p).stem for p in args.generated])
         real = load_motions(args.real, args.key) if args.real else None
-        n = min(
-            config.n_per_class, len(generated), len(real) if real is not None else len(generated)
-        )
+        n = min(config.n_per_class, len(generated), len(real) if real is not None else len(generated))
         if n < len(generated):
             keep = random_indices(len(generated), n, args.seed)
             generated, origin = generated[keep], origin[keep]
@@ -243,9 +236,18 @@ def quality_main(argv: list[str] | None = None) -> int:
             real = real[random_indices(len(real), n, args.seed + 1)]
         per_checkpoint = [generated[origin == k] for k in range(len(names))]
         _, metadata = train_quality_classifier(
-            real, per_checkpoint, args.seed, args.epochs, args.held_out_fraction, config, names,
-            args.out, args.overwrite, args.device, inputs=inputs,
-        )  # fmt: skip
+            real,
+            per_checkpoint,
+            args.seed,
+            args.epochs,
+            args.held_out_fraction,
+            config,
+            names,
+            args.out,
+            args.overwrite,
+            args.device,
+            inputs=inputs,
+        )
     except (
         ValueError,
         FileNotFoundError,
@@ -255,8 +257,10 @@ def quality_main(argv: list[str] | None = None) -> int:
     ) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    print(f"held-out accuracy: {metadata['held_out_accuracy']:.4f} (Quality {metadata['quality']:.4f}; "
-          f"{metadata['n_real']} real + {metadata['n_generated']} generated, {metadata['n_held_out']} held out)")  # fmt: skip
+    print(
+        f"held-out accuracy: {metadata['held_out_accuracy']:.4f} (Quality {metadata['quality']:.4f}; "
+        f"{metadata['n_real']} real + {metadata['n_generated']} generated, {metadata['n_held_out']} held out)"
+    )
     print(f"metadata: {Path(args.out) / METADATA_FILE}")
     return 0
 
@@ -267,7 +271,9 @@ COMMANDS = {"action": action_main, "quality": quality_main}
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] not in COMMANDS:
-        print(f"usage: python -m stochmotion.evaluators {{{','.join(COMMANDS)}}} ... (--help after one for its options)",
-              file=sys.stderr)
+        print(
+            f"usage: python -m stochmotion.evaluators {{{','.join(COMMANDS)}}} ... (--help after one for its options)",
+            file=sys.stderr,
+        )
         return 2
     return COMMANDS[argv[0]](argv[1:])

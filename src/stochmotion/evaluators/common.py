@@ -2,9 +2,10 @@
 
 The action classifier (`stochmotion.evaluators.action`) and the real-vs-generated classifier
 (`stochmotion.evaluators.quality`) both draw clips from a data module's windows
-(`window_clips`, `random_indices`, and `stochmotion.data.datamodule.spread_indices`), fit with Adam on shuffled mini-batches
-under a fixed seed (`seeded`, `fit_classifier`) and save a folder with model.pt, metadata.json
-and curve.csv, written into a temporary sibling and renamed (`stochmotion.files.write_directory_atomically`).
+(`window_clips`, `random_indices`, and `stochmotion.data.datamodule.spread_indices`), fit with
+Adam on shuffled mini-batches under a fixed seed (`seeded`, `fit_classifier`) and save a folder
+with model.pt, metadata.json and curve.csv, written into a temporary sibling and renamed
+(`stochmotion.files.write_directory_atomically`).
 """
 
 from __future__ import annotations
@@ -45,23 +46,16 @@ def random_indices(n_available: int, n: int | None, seed: int) -> torch.Tensor:
     """`n` distinct indices of 0..n_available-1 drawn from `seed`, sorted; all of them if n is None or larger."""
     if n is None or n >= n_available:
         return torch.arange(n_available)
-    return (
-        torch.randperm(n_available, generator=torch.Generator().manual_seed(seed))[:n].sort().values
-    )
+    return torch.randperm(n_available, generator=torch.Generator().manual_seed(seed))[:n].sort().values
 
 
-
-def window_clips(
-    dataset: WindowDataset, indices: torch.Tensor, n_frames: int
-) -> tuple[torch.Tensor, dict]:
+def window_clips(dataset: WindowDataset, indices: torch.Tensor, n_frames: int) -> tuple[torch.Tensor, dict]:
     """The last `n_frames` frames of the given windows: (N, n_frames, J, 4) and their labels.
 
     Returns (clips, labels) with labels {"action": (N,), "mode": (N,)} int64 tensors.
     """
     if n_frames > dataset.length:
-        raise ValueError(
-            f"clips of {n_frames} frames do not fit in windows of {dataset.length} frames"
-        )
+        raise ValueError(f"clips of {n_frames} frames do not fit in windows of {dataset.length} frames")
     clips, actions, modes = [], [], []
     for index in indices.tolist():
         sequence, start = dataset.locate(index)
@@ -78,9 +72,7 @@ def window_clips(
 
 
 # The data module's settings that change which windows (and labels) it yields.
-_WINDOW_SETTINGS = (
-    "dataset", "n_observed", "n_predicted", "odd_frame_augmentation", "val_fraction", "val_subjects"
-)  # fmt: skip
+_WINDOW_SETTINGS = ("dataset", "n_observed", "n_predicted", "odd_frame_augmentation", "val_fraction", "val_subjects")
 
 
 def data_identity(datamodule: MotionDataModule) -> dict:
@@ -112,9 +104,7 @@ def _loss_and_hits(logits: torch.Tensor, labels: torch.Tensor) -> tuple[torch.Te
 
 
 @torch.no_grad()
-def evaluate_classifier(
-    network: nn.Module, x: torch.Tensor, y: torch.Tensor, batch_size: int
-) -> tuple[float, float]:
+def evaluate_classifier(network: nn.Module, x: torch.Tensor, y: torch.Tensor, batch_size: int) -> tuple[float, float]:
     """(mean loss, accuracy) of `network` on (x, y), in eval mode."""
     network.eval()
     device = next(network.parameters()).device
@@ -192,6 +182,3 @@ def curve_csv(curve: list[dict]) -> str:
     writer.writeheader()
     writer.writerows({k: row[k] for k in CURVE_COLUMNS} for row in curve)
     return buffer.getvalue()
-
-
-

@@ -33,39 +33,50 @@ FPS = 25  # the clips' frame rate: the velocity stream is in m/s
 class HCN(nn.Module):
     """Two-stream co-occurrence CNN; see the module docstring. (N, T, J, 3) -> (N, C) logits."""
 
-    def __init__(
-        self, n_joints: int, n_frames: int, n_classes: int, config: ActionClassifierConfig
-    ):
+    def __init__(self, n_joints: int, n_frames: int, n_classes: int, config: ActionClassifierConfig):
         super().__init__()
         c1, c2, c3, c4, c5, c6 = config.channels
         self.n_joints, self.n_frames = n_joints, n_frames
         self.position_stream = self._stream(n_joints, c1, c2, c3, c4, config.dropout)
         self.motion_stream = self._stream(n_joints, c1, c2, c3, c4, config.dropout)
         self.fused = nn.Sequential(
-            nn.Conv2d(2 * c4, c5, 3, padding=1), nn.ReLU(), nn.Dropout(config.dropout), _pool(),
-            nn.Conv2d(c5, c6, 3, padding=1), nn.ReLU(), nn.Dropout(config.dropout), _pool(),
+            nn.Conv2d(2 * c4, c5, 3, padding=1),
+            nn.ReLU(),
+            nn.Dropout(config.dropout),
+            _pool(),
+            nn.Conv2d(c5, c6, 3, padding=1),
+            nn.ReLU(),
+            nn.Dropout(config.dropout),
+            _pool(),
             nn.Flatten(),
-        )  # fmt: skip
+        )
         with torch.no_grad():
-            n_features = self.fused(
-                torch.zeros(1, 2 * c4, *self._cooccurrence_size(n_frames, c2))
-            ).shape[1]
+            n_features = self.fused(torch.zeros(1, 2 * c4, *self._cooccurrence_size(n_frames, c2))).shape[1]
         self.head = nn.Sequential(
-            nn.Linear(n_features, config.hidden), nn.ReLU(), nn.Dropout(config.dropout),
+            nn.Linear(n_features, config.hidden),
+            nn.ReLU(),
+            nn.Dropout(config.dropout),
             nn.Linear(config.hidden, n_classes),
-        )  # fmt: skip
+        )
 
     @staticmethod
     def _stream(n_joints: int, c1: int, c2: int, c3: int, c4: int, dropout: float) -> nn.ModuleDict:
-        return nn.ModuleDict({
-            "point": nn.Sequential(
-                nn.BatchNorm2d(3), nn.Conv2d(3, c1, 1), nn.ReLU(), nn.Conv2d(c1, c2, (3, 1), padding=(1, 0))
-            ),
-            "cooccurrence": nn.Sequential(
-                nn.Conv2d(n_joints, c3, 3, padding=1), nn.ReLU(), _pool(),
-                nn.Conv2d(c3, c4, 3, padding=1), nn.ReLU(), nn.Dropout(dropout), _pool(),
-            ),
-        })  # fmt: skip
+        return nn.ModuleDict(
+            {
+                "point": nn.Sequential(
+                    nn.BatchNorm2d(3), nn.Conv2d(3, c1, 1), nn.ReLU(), nn.Conv2d(c1, c2, (3, 1), padding=(1, 0))
+                ),
+                "cooccurrence": nn.Sequential(
+                    nn.Conv2d(n_joints, c3, 3, padding=1),
+                    nn.ReLU(),
+                    _pool(),
+                    nn.Conv2d(c3, c4, 3, padding=1),
+                    nn.ReLU(),
+                    nn.Dropout(dropout),
+                    _pool(),
+                ),
+            }
+        )
 
     @staticmethod
     def _cooccurrence_size(n_frames: int, c2: int) -> tuple[int, int]:
@@ -94,4 +105,3 @@ class HCN(nn.Module):
 
 def _pool() -> nn.MaxPool2d:
     return nn.MaxPool2d(2, ceil_mode=True)
-

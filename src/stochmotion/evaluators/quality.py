@@ -105,9 +105,7 @@ class QualityClassifierConfig:
 
 QUALITY_SCALES: dict[str, QualityClassifierConfig] = {
     "cpu": QualityClassifierConfig(),
-    "paper": QualityClassifierConfig(
-        n_per_class=25_000, hidden_size=512, epochs=20, batch_size=128
-    ),
+    "paper": QualityClassifierConfig(n_per_class=25_000, hidden_size=512, epochs=20, batch_size=128),
 }
 
 
@@ -116,6 +114,10 @@ class QualityClassifier(nn.Module):
 
     `inputs` (`EvaluatorInput.to_dict()`, or None) converts quaternion sequences (N, T, J, 4).
     """
+
+    # Buffers (register_buffer): the training features' statistics.
+    feature_mean: torch.Tensor
+    feature_std: torch.Tensor
 
     def __init__(self, n_features: int, hidden_size: int = 128, n_layers: int = 1, inputs: dict | None = None):
         super().__init__()
@@ -140,9 +142,7 @@ class QualityClassifier(nn.Module):
         """P(real | motion): (N, T, ...) -> (N,)."""
         self.eval()
         parameter = next(self.parameters())
-        return torch.cat(
-            [self(chunk.to(parameter)).sigmoid().cpu() for chunk in motions.split(batch_size)]
-        )
+        return torch.cat([self(chunk.to(parameter)).sigmoid().cpu() for chunk in motions.split(batch_size)])
 
     def constructor_arguments(self) -> dict:
         return {
@@ -154,14 +154,10 @@ class QualityClassifier(nn.Module):
 
     def save_weights(self, path: Path) -> None:
         """model.pt: constructor arguments and weights (plain containers, loadable weights-only)."""
-        torch.save(
-            {"arguments": self.constructor_arguments(), "state_dict": self.state_dict()}, path
-        )
+        torch.save({"arguments": self.constructor_arguments(), "state_dict": self.state_dict()}, path)
 
     @classmethod
-    def load(
-        cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu"
-    ) -> QualityClassifier:
+    def load(cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu") -> QualityClassifier:
         """Load a folder written by `train_quality_classifier`, in eval mode."""
         saved, metadata = read_saved_classifier(directory, map_location)
         classifier = cls(**saved["arguments"])
@@ -180,9 +176,7 @@ def is_quaternion_sequence(motions: torch.Tensor) -> bool:
 def motion_features(motions: torch.Tensor, inputs: EvaluatorInput | None = None) -> torch.Tensor:
     """(N, T, ...) motions -> (N, T, D) float32 classifier input; see the module docstring."""
     if motions.ndim < 3:
-        raise ValueError(
-            f"expected motions (N, T, ...) with per-frame values, got {tuple(motions.shape)}"
-        )
+        raise ValueError(f"expected motions (N, T, ...) with per-frame values, got {tuple(motions.shape)}")
     if is_quaternion_sequence(motions):
         if inputs is None:
             raise ValueError(
@@ -221,22 +215,13 @@ def concatenate_generated(
     return torch.cat(parts), origin, names
 
 
-
-
-
-
-
-
-def real_motions(
-    datamodule: MotionDataModule, n: int, n_frames: int, seed: int, split: str = "train"
-) -> torch.Tensor:
+def real_motions(datamodule: MotionDataModule, n: int, n_frames: int, seed: int, split: str = "train") -> torch.Tensor:
     """`n` random real clips (the last `n_frames` frames of windows of a data module's split): (n, T, J, 4)."""
     datamodule.setup()
     dataset = datamodule.train_set if split == "train" else datamodule.val_set
+    assert dataset is not None, "setup() makes the splits"
     if len(dataset) < n:
-        raise ValueError(
-            f"the {split} split has {len(dataset)} windows; {n} real motions were asked for"
-        )
+        raise ValueError(f"the {split} split has {len(dataset)} windows; {n} real motions were asked for")
     return window_clips(dataset, random_indices(len(dataset), n, seed), n_frames)[0]
 
 
@@ -244,8 +229,16 @@ def real_motions(
 
 
 def _fit(
-    x: torch.Tensor, y: torch.Tensor, train: torch.Tensor, held: torch.Tensor, config: QualityClassifierConfig,
-    epochs: int, seed: int, inputs: EvaluatorInput | None, device, progress: bool,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    train: torch.Tensor,
+    held: torch.Tensor,
+    config: QualityClassifierConfig,
+    epochs: int,
+    seed: int,
+    inputs: EvaluatorInput | None,
+    device,
+    progress: bool,
 ) -> tuple[QualityClassifier, list[dict]]:
     """One classifier trained on x[train], its curve measured on x[held]."""
     with seeded(seed):
@@ -258,13 +251,18 @@ def _fit(
         classifier.feature_std.copy_(flat.std(0).clamp_min(1e-6))
         classifier.to(device)
         curve = fit_classifier(
-            classifier, (x[train], y[train]), (x[held], y[held]),
-            epochs=epochs, batch_size=config.batch_size, lr=config.lr,
-            weight_decay=config.weight_decay, seed=seed, progress=progress, description="quality classifier",
-        )  # fmt: skip
+            classifier,
+            (x[train], y[train]),
+            (x[held], y[held]),
+            epochs=epochs,
+            batch_size=config.batch_size,
+            lr=config.lr,
+            weight_decay=config.weight_decay,
+            seed=seed,
+            progress=progress,
+            description="quality classifier",
+        )
     return classifier.cpu().eval(), curve
-
-
 
 
 def train_quality_classifier(
@@ -309,17 +307,11 @@ def train_quality_classifier(
             "give the same number of each"
         )
     if real.shape[1:] != generated.shape[1:]:
-        raise ValueError(
-            f"real motions {tuple(real.shape)} and generated {tuple(generated.shape)} differ in shape"
-        )
+        raise ValueError(f"real motions {tuple(real.shape)} and generated {tuple(generated.shape)} differ in shape")
     if not 0.0 < held_out_fraction < 1.0:
-        raise ValueError(
-            f"held_out_fraction={held_out_fraction}; expected a fraction strictly between 0 and 1"
-        )
+        raise ValueError(f"held_out_fraction={held_out_fraction}; expected a fraction strictly between 0 and 1")
     if output_dir is not None and Path(output_dir).exists() and not overwrite:
-        raise FileExistsError(
-            f"{output_dir} already exists; choose another output folder or pass overwrite=True"
-        )
+        raise FileExistsError(f"{output_dir} already exists; choose another output folder or pass overwrite=True")
     epochs = config.epochs if epochs is None else epochs
     if epochs < 1:
         raise ValueError(f"epochs={epochs}; expected at least 1")
@@ -334,22 +326,26 @@ def train_quality_classifier(
     if groups is not None:
         groups = torch.as_tensor(groups, dtype=torch.long)
     if folds > 1:
+        assert groups is not None  # every motion its own group unless given
         splits = fold_splits(y, groups, folds, seed)
     elif groups is None:
         splits = [stratified_split(y, held_out_fraction, seed)]
     else:
         splits = [grouped_split(y, groups, held_out_fraction, seed)]
     if any(len(train) == 0 or len(held) == 0 for train, held in splits):
-        raise ValueError(
-            f"{len(x)} motions are too few for a held-out fraction of {held_out_fraction}"
-        )
+        raise ValueError(f"{len(x)} motions are too few for a held-out fraction of {held_out_fraction}")
     predicted = torch.full_like(y, -1)  # the held-out prediction of every motion held out
     per_fold = []
     for fold, (train, held) in enumerate(splits):
         fitted, fold_curve = _fit(x, y, train, held, config, epochs, seed, inputs, device, progress)
         predicted[held] = (fitted.predict_proba(x[held]) > 0.5).long()
-        per_fold.append({"n_held_out": len(held), "held_out_accuracy": fold_curve[-1]["val_accuracy"],
-                         "train_accuracy": fold_curve[-1]["train_accuracy"]})  # fmt: skip
+        per_fold.append(
+            {
+                "n_held_out": len(held),
+                "held_out_accuracy": fold_curve[-1]["val_accuracy"],
+                "train_accuracy": fold_curve[-1]["train_accuracy"],
+            }
+        )
         if fold == 0:
             classifier, curve, train_idx = fitted, fold_curve, train
     held_idx = torch.nonzero(predicted >= 0).squeeze(1)
@@ -363,9 +359,7 @@ def train_quality_classifier(
         "held_out_accuracy": accuracy,
         "quality": 1.0 - accuracy,
         "held_out_accuracy_real": float((predicted[held_y == REAL] == REAL).float().mean()),
-        "held_out_accuracy_generated": float(
-            (predicted[held_y == GENERATED] == GENERATED).float().mean()
-        ),
+        "held_out_accuracy_generated": float((predicted[held_y == GENERATED] == GENERATED).float().mean()),
         "train_accuracy": float(np.mean([f["train_accuracy"] for f in per_fold])),
         "curve": curve,  # the first fold's
         "folds": per_fold,

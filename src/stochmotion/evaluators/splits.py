@@ -6,9 +6,7 @@ from __future__ import annotations
 import torch
 
 
-def stratified_split(
-    labels: torch.Tensor, held_out_fraction: float, seed: int
-) -> tuple[torch.Tensor, torch.Tensor]:
+def stratified_split(labels: torch.Tensor, held_out_fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     """(train indices, held-out indices): round(fraction * n_c) of each class c held out, at random."""
     generator = torch.Generator().manual_seed(seed)
     train, held_out = [], []
@@ -74,5 +72,7 @@ def _describe_split(groups: torch.Tensor | None, splits: list[tuple[torch.Tensor
     held = [len(groups[h].unique()) for _, h in splits]
     if len(splits) == 1:
         return f"whole groups: {held[0]} of {len(groups.unique())} held out"
-    return f"{len(splits)} folds of whole groups, each held out once ({min(held)}-{max(held)} of {len(groups.unique())} groups a fold)"
-
+    n_groups = len(groups.unique())
+    return (
+        f"{len(splits)} folds of whole groups, each held out once ({min(held)}-{max(held)} of {n_groups} groups a fold)"
+    )

@@ -17,8 +17,9 @@ tell the classes apart for reasons other than realism; this split rules them out
 So every test sequence is cut into an even number of equal blocks of about `block_frames`
 frames (each at least one window long: t observed + T future frames). Consecutive blocks form a
 pair: one block of a pair, drawn from a seed, gives real-class windows, the other the
-conditions of the generated class, so both classes draw the same share of every sequence. A window is used only if all its t + T frames lie inside its block, so no frame of a
-condition's window is a frame of any real-class window. Windows start every `stride` frames;
+conditions of the generated class, so both classes draw the same share of every sequence. A
+window is used only if all its t + T frames lie inside its block, so no frame of a condition's
+window is a frame of any real-class window. Windows start every `stride` frames;
 both blocks of a pair give as many windows (the longer block's evenly thinned), and each class
 keeps `n` of its windows, evenly spread over the same pairs, so every pair holds as many real as
 generated windows. A sequence too short for two blocks is one block; such blocks are paired in
@@ -56,6 +57,7 @@ def evaluation_sequences(datamodule: MotionDataModule) -> dict[str, torch.Tensor
     """
     if datamodule.dataset == "synthetic":
         datamodule.setup("test")
+        assert datamodule.synthetic_test is not None, "setup() makes the synthetic test set"
         quat = release_rows_to_quat(datamodule.synthetic_test.frames)  # (P, t + T, J, 4)
         return {f"synthetic/test/{i}": sequence for i, sequence in enumerate(quat)}
     release = datamodule.load_release()
@@ -103,7 +105,10 @@ class QualitySplit:
             "n_per_class": len(self.real),
             "available_per_class": dict(self.available),
             "groups": self.n_groups,
-            "rule": "frame-disjoint blocks, paired; one block of a pair real, the other conditions; sequences held out whole",
+            "rule": (
+                "frame-disjoint blocks, paired; one block of a pair real, the other conditions; "
+                "sequences held out whole"
+            ),
         }
 
 
@@ -137,7 +142,10 @@ def quality_split(
     span = n_observed + n_predicted
     block_frames = 2 * span if block_frames is None else block_frames
     if stride < 1 or block_frames < span or n < 1:
-        raise ValueError(f"quality windows: stride={stride} >= 1, block_frames={block_frames} >= t + T = {span} and n={n} >= 1 needed")
+        raise ValueError(
+            f"quality windows: stride={stride} >= 1, block_frames={block_frames} >= t + T = {span} "
+            f"and n={n} >= 1 needed"
+        )
     units: list[list[list[tuple[str, tuple[int, int]]]]] = []  # held-out units: their block pairs
     single: list[tuple[str, tuple[int, int]]] = []  # sequences of one block, paired in turn
     for key, length in lengths.items():
@@ -148,11 +156,18 @@ def quality_split(
             units.append([[(key, blocks[b]), (key, blocks[b + 1])] for b in range(0, len(blocks), 2)])
     units += [[single[i : i + 2]] for i in range(0, len(single) - 1, 2)]
     real_first = np.random.RandomState(seed).rand(sum(len(unit) for unit in units)) < 0.5
-    real, generated, pair = [], [], 0
+    real: list[QualityWindow] = []
+    generated: list[QualityWindow] = []
+    pair = 0
     for group, unit in enumerate(units):
-        for blocks in unit:
-            windows = [[QualityWindow(key, f, (lo, hi), pair, group) for f in range(lo + n_observed, hi - n_predicted + 1, stride)]
-                       for key, (lo, hi) in blocks]  # fmt: skip
+        for block_pair in unit:
+            windows = [
+                [
+                    QualityWindow(key, f, (lo, hi), pair, group)
+                    for f in range(lo + n_observed, hi - n_predicted + 1, stride)
+                ]
+                for key, (lo, hi) in block_pair
+            ]
             m = min(len(w) for w in windows)  # as many of each class in every pair
             first, second = (real, generated) if real_first[pair] else (generated, real)
             for chosen, candidates in zip((first, second), windows):
@@ -168,4 +183,3 @@ def quality_split(
 
 def _spread(windows: list[QualityWindow], n: int) -> list[QualityWindow]:
     return [windows[i] for i in spread_indices(len(windows), n)]
-

@@ -13,6 +13,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 from omegaconf import OmegaConf
 
@@ -85,7 +86,7 @@ def training_result(run_dir: Path) -> Result:
     result = Result(run_dir, None, None, status=status["status"], error=status.get("error"))
     try:
         if (run_dir / "config.yaml").is_file():
-            cfg = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
+            cfg = cast(dict, OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml")))
             target = str(cfg.get("conditioning", {}).get("_target_", "")).rsplit(".", 1)[-1].lower()
             result.method = cfg.get("method") or target or None
             result.dataset = cfg.get("data", {}).get("dataset")
@@ -95,13 +96,16 @@ def training_result(run_dir: Path) -> Result:
             failure = json.loads((run_dir / "failure.json").read_text())
             overrides = _overrides(failure.get("overrides") or [])
             result.method = overrides.get("conditioning") or overrides.get("method")
-            result.dataset, result.seed = overrides.get("data"), overrides.get("seed")
-            result.seed = int(result.seed) if result.seed is not None and str(result.seed).isdigit() else result.seed
+            result.dataset, seed = overrides.get("data"), overrides.get("seed")
+            # Not an integer: unknown (Result.seed is an int, compared and sorted as one in the tables).
+            result.seed = int(seed) if seed is not None and seed.isdigit() else None
             result.setting = _experiment(run_dir, overrides.get("experiment"))
     except (OSError, ValueError, AttributeError, TypeError) as error:
         result.status, result.error = "unreadable", f"config: {type(error).__name__}: {error}"
         return result
-    result.mtime = max((p.stat().st_mtime for p in (run_dir / "metrics.json", run_dir / "failure.json") if p.is_file()), default=0.0)
+    result.mtime = max(
+        (p.stat().st_mtime for p in (run_dir / "metrics.json", run_dir / "failure.json") if p.is_file()), default=0.0
+    )
     if result.status != "finished":
         return result
     metrics_path = run_dir / "eval" / "metrics.json"
@@ -121,14 +125,26 @@ def baseline_result(metrics_path: Path) -> Result:
     """An evaluated baseline's (or any standalone evaluation's) Result from its metrics.json."""
     try:
         metrics = json.loads(metrics_path.read_text())
-        result = Result(metrics_path.parent, metrics["method"], metrics["dataset"], metrics=metrics,
-                        mtime=metrics_path.stat().st_mtime, baseline=True)  # fmt: skip
+        result = Result(
+            metrics_path.parent,
+            metrics["method"],
+            metrics["dataset"],
+            metrics=metrics,
+            mtime=metrics_path.stat().st_mtime,
+            baseline=True,
+        )
         if not isinstance(metrics.get("euler_error", {}) or {}, dict):
             raise TypeError("euler_error is not a mapping")
         return result
     except (OSError, ValueError, KeyError, TypeError) as error:
-        return Result(metrics_path.parent, None, None, status="unreadable", baseline=True,
-                      error=f"{metrics_path}: {type(error).__name__}: {error}")  # fmt: skip
+        return Result(
+            metrics_path.parent,
+            None,
+            None,
+            status="unreadable",
+            baseline=True,
+            error=f"{metrics_path}: {type(error).__name__}: {error}",
+        )
 
 
 def _is_training_config(path: Path) -> bool:

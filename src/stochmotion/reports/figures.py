@@ -37,6 +37,10 @@ from stochmotion.skeleton import skeleton_for
 
 VIEW_DEGREES = 35.0  # rotation about the vertical axis: a three-quarter view
 SIDE_COLOURS = {-1: "#c0392b", 0: "#555555", 1: "#2c6fbb"}
+NO_CURVES = (
+    "no run has a curves.csv (train with 'callbacks=[default,training_curves]' "
+    "or run python -m stochmotion.evaluation.curves RUN)"
+)
 
 
 def label(method: str) -> str:
@@ -104,8 +108,14 @@ def draw_pose(ax, drawing: Drawing, pose: np.ndarray, dx: float = 0.0, alpha: fl
     """One pose (J, 2) shifted right by dx."""
     for (joint, parent), side in zip(drawing.bones, drawing.sides):
         colour = "#aaaaaa" if faded else SIDE_COLOURS[side]
-        ax.plot([pose[joint, 0] + dx, pose[parent, 0] + dx], [pose[joint, 1], pose[parent, 1]],
-                color=colour, linewidth=1.2, alpha=alpha, solid_capstyle="round")  # fmt: skip
+        ax.plot(
+            [pose[joint, 0] + dx, pose[parent, 0] + dx],
+            [pose[joint, 1], pose[parent, 1]],
+            color=colour,
+            linewidth=1.2,
+            alpha=alpha,
+            solid_capstyle="round",
+        )
 
 
 @dataclass
@@ -132,12 +142,24 @@ class ConditionSamples:
                 condition = int(np.argsort(spread)[len(spread) // 2])
             if not 0 <= condition < len(pred):
                 raise ValueError(f"{path}: condition {condition} out of range (N = {len(pred)})")
-            return ConditionSamples(str(data["window_id"][condition]), condition, data["obs_pos"][condition],
-                                    data["gt_pos"][condition], pred[condition])  # fmt: skip
+            return ConditionSamples(
+                str(data["window_id"][condition]),
+                condition,
+                data["obs_pos"][condition],
+                data["gt_pos"][condition],
+                pred[condition],
+            )
 
 
-def fig4_samples(samples_path: Path, dataset: str, method: str, out: Path, condition: int | None = None,
-                 n_samples: int = 6, stride: int = 10) -> Path:  # fmt: skip
+def fig4_samples(
+    samples_path: Path,
+    dataset: str,
+    method: str,
+    out: Path,
+    condition: int | None = None,
+    n_samples: int = 6,
+    stride: int = 10,
+) -> Path:
     """Ground truth and `n_samples` samples of one condition as skeleton strips (Fig. 4)."""
     data = ConditionSamples.load(samples_path, condition)
     drawing = Drawing.of(dataset)
@@ -160,13 +182,22 @@ def fig4_samples(samples_path: Path, dataset: str, method: str, out: Path, condi
         for spine in ax.spines.values():
             spine.set_visible(False)
     times = ", ".join(f"{(f + 1) * 40} ms" for f in frames)
-    fig.suptitle(f"{label(method)} on {dataset}, condition {data.window_id}\n"
-                 f"last observed pose (grey), then {times}", fontsize=8)  # fmt: skip
+    fig.suptitle(
+        f"{label(method)} on {dataset}, condition {data.window_id}\nlast observed pose (grey), then {times}", fontsize=8
+    )
     return save(fig, out)
 
 
-def samples_gif(samples_path: Path, dataset: str, method: str, out: Path, condition: int | None = None,
-                max_panels: int = 11, frame_step: int = 2, frame_ms: int = 80) -> Path:  # fmt: skip
+def samples_gif(
+    samples_path: Path,
+    dataset: str,
+    method: str,
+    out: Path,
+    condition: int | None = None,
+    max_panels: int = 11,
+    frame_step: int = 2,
+    frame_ms: int = 80,
+) -> Path:
     """The K samples of one condition (the first `max_panels`) and the ground truth, animated.
 
     Every `frame_step`-th frame is drawn, shown for `frame_ms` (2 and 80 ms: real time at 25 Hz).
@@ -247,11 +278,21 @@ def datasets_of(curves: Sequence[Curve]) -> list[str]:
 
 def note(ax, lines: Sequence[str]) -> None:
     if lines:
-        ax.text(0.02, 0.98, "\n".join(wrap(x, 60) for x in lines), transform=ax.transAxes, va="top", ha="left",
-                fontsize=7, color="#a00000")  # fmt: skip
+        ax.text(
+            0.02,
+            0.98,
+            "\n".join(wrap(x, 60) for x in lines),
+            transform=ax.transAxes,
+            va="top",
+            ha="left",
+            fontsize=7,
+            color="#a00000",
+        )
 
 
-def fig5_latent_diversity(curves: Sequence[Curve], out: Path, shown: Sequence[str] | None = None) -> tuple[Path, list[str], list[str]]:
+def fig5_latent_diversity(
+    curves: Sequence[Curve], out: Path, shown: Sequence[str] | None = None
+) -> tuple[Path, list[str], list[str]]:
     """Latent diversity, mean +- std over conditions, over training iterations (Fig. 5).
 
     `shown`: the methods to draw (default: those of conf/ with fig5). Returns the figure's path,
@@ -262,7 +303,7 @@ def fig5_latent_diversity(curves: Sequence[Curve], out: Path, shown: Sequence[st
     drawn: list[str] = []
     datasets = datasets_of(curves)
     if not datasets:
-        reason = "no run has a curves.csv (train with 'callbacks=[default,training_curves]' or run python -m stochmotion.evaluation.curves RUN)"
+        reason = NO_CURVES
         return placeholder(out, "Fig. 5: latent diversity over training", [reason]), [reason], []
     fig = Figure(figsize=(5.5 * len(datasets), 3.8))
     for i, dataset in enumerate(datasets):
@@ -276,8 +317,13 @@ def fig5_latent_diversity(curves: Sequence[Curve], out: Path, shown: Sequence[st
             drawn.append(method)
             colour = methods.colour(method)
             ax.plot(table["step"], table["latent_diversity_mean"], color=colour, label=label(method), marker=".")
-            ax.fill_between(table["step"], table["latent_diversity_mean"] - table["latent_diversity_std"],
-                            table["latent_diversity_mean"] + table["latent_diversity_std"], color=colour, alpha=0.2)  # fmt: skip
+            ax.fill_between(
+                table["step"],
+                table["latent_diversity_mean"] - table["latent_diversity_std"],
+                table["latent_diversity_mean"] + table["latent_diversity_std"],
+                color=colour,
+                alpha=0.2,
+            )
         note(ax, missing)
         problems += [f"fig5: {m}" for m in missing]
         ax.set_title(f"{dataset}: latent diversity of h_z (mean ± std over conditions)", fontsize=9)
@@ -288,7 +334,9 @@ def fig5_latent_diversity(curves: Sequence[Curve], out: Path, shown: Sequence[st
     return save(fig, out), problems, list(dict.fromkeys(drawn))
 
 
-def fig6_diversity_quality(curves: Sequence[Curve], out: Path, shown: Sequence[str] | None = None) -> tuple[Path, list[str], list[str]]:
+def fig6_diversity_quality(
+    curves: Sequence[Curve], out: Path, shown: Sequence[str] | None = None
+) -> tuple[Path, list[str], list[str]]:
     """Diversity over training, quality over training, quality against diversity (Fig. 6).
 
     `shown`: the methods to draw (default: those of conf/ with fig6); returns as Fig. 5 does.
@@ -298,13 +346,13 @@ def fig6_diversity_quality(curves: Sequence[Curve], out: Path, shown: Sequence[s
     drawn: list[str] = []
     datasets = datasets_of(curves)
     if not datasets:
-        reason = "no run has a curves.csv (train with 'callbacks=[default,training_curves]' or run python -m stochmotion.evaluation.curves RUN)"
+        reason = NO_CURVES
         return placeholder(out, "Fig. 6: diversity and quality over training", [reason]), [reason], []
     fig = Figure(figsize=(14, 3.8 * len(datasets)))
     for i, dataset in enumerate(datasets):
         axes = [fig.add_subplot(len(datasets), 3, 3 * i + j + 1) for j in range(3)]
         grouped = by_method(curves, dataset)
-        missing = {0: [], 1: [], 2: []}
+        missing: dict[int, list[str]] = {0: [], 1: [], 2: []}
         for method in shown:
             colour, name = methods.colour(method), label(method)
             diversity = mean_over_seeds(grouped.get(method, []), "diversity")
@@ -316,15 +364,22 @@ def fig6_diversity_quality(curves: Sequence[Curve], out: Path, shown: Sequence[s
             drawn.append(method)
             axes[0].plot(diversity["step"], diversity["diversity"], color=colour, label=name, marker=".")
             if quality.empty:
-                missing[1].append(f"{method}: no quality measured (python -m stochmotion.evaluation.curves --quality RUN)")
+                missing[1].append(
+                    f"{method}: no quality measured (python -m stochmotion.evaluation.curves --quality RUN)"
+                )
             else:
                 axes[1].plot(quality["step"], quality["quality"], color=colour, label=name, marker=".")
                 both = diversity.merge(quality, on="step")
                 axes[2].plot(both["diversity"], both["quality"], color=colour, label=name, marker="o", linewidth=0.8)
         missing[2] = list(missing[1])
-        for j, (ax, title, xlabel, ylabel) in enumerate(zip(axes, ("diversity over training", "quality over training", "quality against diversity"),
-                                                            ("training iteration", "training iteration", "diversity"),
-                                                            ("diversity", "quality (0.5 = indistinguishable)", "quality"))):  # fmt: skip
+        for j, (ax, title, xlabel, ylabel) in enumerate(
+            zip(
+                axes,
+                ("diversity over training", "quality over training", "quality against diversity"),
+                ("training iteration", "training iteration", "diversity"),
+                ("diversity", "quality (0.5 = indistinguishable)", "quality"),
+            )
+        ):
             note(ax, missing[j])
             ax.set_title(f"{dataset}: {title}", fontsize=9)
             ax.set_xlabel(xlabel)

@@ -9,16 +9,17 @@ For each dataset the reproduction evaluates the baselines (zero velocity, and re
 Quality metric's reference row) and, for each method
 (the four stochastic schemes and the deterministic GRU), trains one run, evaluates it and, for
 the stochastic schemes on Human3.6M (`--curves-on`), records the Fig. 5-6 curves: the
-training_curves callback during training, then the Quality of every periodic checkpoint. Every step is a plain `train.py` / `evaluate.py` /
-`python -m stochmotion.evaluation.curves` command, printed before it runs. Then it writes the
+training_curves callback during training, then the Quality of every periodic checkpoint. Every
+step is a plain `train.py` / `evaluate.py` / `python -m stochmotion.evaluation.curves` command,
+printed before it runs. Then it writes the
 tables and figures (`python -m stochmotion.reports`) and a record of the reproduction.
 
 A scale with several settings (`Scale.settings`, e.g. cpu_long: two teacher-forcing lengths)
 trains every method under each of them, in `RUNS/<dataset>/<experiment>/<method>-seed<seed>/`;
 the report gives one table per setting. `--settings A` trains and reports setting A alone, into
 `OUT/A/` by default (`reports/cpu_long/cpu_long/`), so that the settings of a scale too long for
-one sitting can be run one at a time and each report stands on its own. `--jobs N` trains N runs at a time, each with its share
-of the cores (`OMP_NUM_THREADS`); evaluations run one at a time.
+one sitting can be run one at a time and each report stands on its own. `--jobs N` trains N runs
+at a time, each with its share of the cores (`OMP_NUM_THREADS`); evaluations run one at a time.
 
 Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` and
 `RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. An
@@ -77,6 +78,8 @@ def trained_methods() -> tuple[str, ...]:
 def baselines() -> tuple[str, ...]:
     """The baselines of conf/baseline, each evaluated once per dataset."""
     return registry.baselines()
+
+
 LOG_FILE = "reproduction_log.jsonl"
 
 
@@ -108,8 +111,14 @@ def machine() -> dict:
     """CPU model, cores, memory and software versions of this machine."""
     import torch
 
-    info = {"platform": platform.platform(), "machine": platform.machine(), "python": platform.python_version(),
-            "torch": torch.__version__, "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads()}  # fmt: skip
+    info = {
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
     for path, key, field in (("/proc/cpuinfo", "cpu", "model name"), ("/proc/meminfo", "memory", "MemTotal")):
         try:
             line = next(x for x in Path(path).read_text().splitlines() if x.startswith(field))
@@ -125,9 +134,21 @@ def machine() -> dict:
 class Reproduction:
     """The steps of one invocation, each skipped when its output exists; see the module docstring."""
 
-    def __init__(self, scale: Scale, runs: Path, out: Path, seed: int = 0, sources: dict | None = None,
-                 train_args: tuple = (), eval_args: tuple = (), curves: bool = True, dry_run: bool = False,
-                 report_args: tuple = (), curves_on: tuple = ("h36m",), jobs: int = 1):  # fmt: skip
+    def __init__(
+        self,
+        scale: Scale,
+        runs: Path,
+        out: Path,
+        seed: int = 0,
+        sources: dict | None = None,
+        train_args: tuple = (),
+        eval_args: tuple = (),
+        curves: bool = True,
+        dry_run: bool = False,
+        report_args: tuple = (),
+        curves_on: tuple = ("h36m",),
+        jobs: int = 1,
+    ):
         self.scale, self.runs, self.out, self.seed = scale, runs, out, seed
         self.jobs = max(1, jobs)
         self._log_lock = threading.Lock()
@@ -147,9 +168,16 @@ class Reproduction:
 
     def step(self, kind: str, dataset: str, method: str, command: list[str], env: dict | None = None) -> bool:
         result = run(command, env, dry_run=self.dry_run)
-        self.log(event="step", step=kind, dataset=dataset, method=method, command=shlex.join(command),
-                 returncode=result.returncode, wall_s=round(result.wall_s, 1),
-                 started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(result.started)))  # fmt: skip
+        self.log(
+            event="step",
+            step=kind,
+            dataset=dataset,
+            method=method,
+            command=shlex.join(command),
+            returncode=result.returncode,
+            wall_s=round(result.wall_s, 1),
+            started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(result.started)),
+        )
         if result.returncode != 0:
             self.failures.append(f"{dataset}/{method}: {kind} exited {result.returncode}")
         return result.returncode == 0
@@ -183,11 +211,18 @@ class Reproduction:
     def train_command(self, dataset: str, method: str, directory: Path, setting: str | None = None) -> list[str]:
         curves = self.wants_curves(dataset, method)
         return [
-            sys.executable, "train.py", f"experiment={setting or self.scale.experiment}", f"data={dataset}",
-            f"conditioning={method}", f"seed={self.seed}", f"hydra.run.dir={quoted(directory)}",
+            sys.executable,
+            "train.py",
+            f"experiment={setting or self.scale.experiment}",
+            f"data={dataset}",
+            f"conditioning={method}",
+            f"seed={self.seed}",
+            f"hydra.run.dir={quoted(directory)}",
             *(["callbacks=[default,training_curves]", *self.scale.curves_train] if curves else []),
-            *self.scale.train, *self.source_overrides(dataset), *self.train_args,
-        ]  # fmt: skip
+            *self.scale.train,
+            *self.source_overrides(dataset),
+            *self.train_args,
+        ]
 
     def train(self, dataset: str, method: str, setting: str | None = None, env: dict | None = None) -> bool:
         from stochmotion.reports.discovery import ATTEMPT, training_status
@@ -219,12 +254,22 @@ class Reproduction:
         from stochmotion.evaluation.curves import CURVES_FILE, checkpoint_step, read_curves
 
         directory = self.run_dir(dataset, method, setting)
-        steps = {checkpoint_step(p) for p in (directory / "checkpoints" / "periodic").glob("*.ckpt")}
+        # A checkpoint without a step in its name has no row (the curves skip it).
+        steps = {
+            s for p in (directory / "checkpoints" / "periodic").glob("*.ckpt") if (s := checkpoint_step(p)) is not None
+        }
         rows = read_curves(directory / CURVES_FILE)
         if steps and all(rows.get(s, {}).get("quality") for s in steps):
             print(f"= {directory}: quality curve measured already")
             return
-        command = [sys.executable, "-m", "stochmotion.evaluation.curves", "--quality", *self.scale.curves, str(directory)]
+        command = [
+            sys.executable,
+            "-m",
+            "stochmotion.evaluation.curves",
+            "--quality",
+            *self.scale.curves,
+            str(directory),
+        ]
         self.step("curves", dataset, self.label(method, setting), command)
 
     def after_training(self, dataset: str, method: str, setting: str | None) -> None:
@@ -252,16 +297,32 @@ class Reproduction:
     def report(self) -> None:
         from stochmotion.reports.tables import main as reports_main
 
-        command = [sys.executable, "-m", "stochmotion.reports", "--runs", str(self.runs), "--out", str(self.out),
-                   "--force", *self.report_args]  # its own folder, regenerated at every part  # fmt: skip
+        command = [
+            sys.executable,
+            "-m",
+            "stochmotion.reports",
+            "--runs",
+            str(self.runs),
+            "--out",
+            str(self.out),
+            "--force",
+            *self.report_args,
+        ]  # its own folder, regenerated at every part
         print("+ " + shlex.join(command), flush=True)
         if self.dry_run:
             return
         started = time.time()
         returncode = reports_main(command[3:])
-        self.log(event="step", step="report", dataset="", method="", command=shlex.join(command),
-                 returncode=returncode, wall_s=round(time.time() - started, 1),
-                 started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)))  # fmt: skip
+        self.log(
+            event="step",
+            step="report",
+            dataset="",
+            method="",
+            command=shlex.join(command),
+            returncode=returncode,
+            wall_s=round(time.time() - started, 1),
+            started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
+        )
 
 
 # ------------------------------------------------------------------------------ record
@@ -293,12 +354,17 @@ def summarise(entries: list[dict]) -> dict:
             per_dataset[e["dataset"]] += e["wall_s"]
     total = sum(e["wall_s"] for e in steps)
     return {
-        "invocations": [{**invocations[i], "wall_s": ends.get(i, {}).get("wall_s"), "finished": i in ends} for i in invocations],
+        "invocations": [
+            {**invocations[i], "wall_s": ends.get(i, {}).get("wall_s"), "finished": i in ends} for i in invocations
+        ],
         "steps": steps,
-        "wall_s": {"total": round(total, 1), "per_dataset": {k: round(v, 1) for k, v in per_dataset.items()},
-                   "per_method": {k: {s: round(t, 1) for s, t in v.items()} for k, v in per_method.items()}},
+        "wall_s": {
+            "total": round(total, 1),
+            "per_dataset": {k: round(v, 1) for k, v in per_dataset.items()},
+            "per_method": {k: {s: round(t, 1) for s, t in v.items()} for k, v in per_method.items()},
+        },
         "failed_steps": [e for e in steps if e["returncode"] != 0],
-    }  # fmt: skip
+    }
 
 
 def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
@@ -310,23 +376,37 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
     minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731
     wall = summary["wall_s"]
     elapsed = sum(inv["wall_s"] for inv in summary["invocations"] if inv.get("wall_s") is not None)
-    lines = ["# CPU-scale reproduction: how these files were made", "",
-             "Commands ran from the repository root; paths below it are shown relative to it.", "",
-             f"Runs: `{shown(runs, project_root(()))}`. The invocations took {minutes(elapsed)} min from start to "
-             f"end; the steps' wall times add up to {minutes(wall['total'])} min (steps of parallel jobs overlap).",
-             "", "## Invocations", ""]  # fmt: skip
+    lines = [
+        "# CPU-scale reproduction: how these files were made",
+        "",
+        "Commands ran from the repository root; paths below it are shown relative to it.",
+        "",
+        f"Runs: `{shown(runs, project_root(()))}`. The invocations took {minutes(elapsed)} min from start to "
+        f"end; the steps' wall times add up to {minutes(wall['total'])} min (steps of parallel jobs overlap).",
+        "",
+        "## Invocations",
+        "",
+    ]
     for inv in summary["invocations"]:
         git = inv.get("git", {})
         dirty = f" with uncommitted changes to {', '.join(git['changed_files'])}" if git.get("dirty") else ""
         took = f"{minutes(inv['wall_s'])} min" if inv.get("wall_s") is not None else "interrupted"
-        lines += [f"- {inv['started']} ({took}): `{shown_in(inv['command'], project_root(()))}`", f"  - git commit `{git.get('commit')}`{dirty}"]
+        lines += [
+            f"- {inv['started']} ({took}): `{shown_in(inv['command'], project_root(()))}`",
+            f"  - git commit `{git.get('commit')}`{dirty}",
+        ]
     machines = {json.dumps(inv.get("machine"), sort_keys=True) for inv in summary["invocations"]}
     lines += ["", "## Machine", ""]
     for described in sorted(machines):
         facts = json.loads(described) or {}
         lines.append("- " + ", ".join(f"{k}: {v}" for k, v in facts.items()))
-    lines += ["", "## Wall times (minutes)", "", "| dataset / method | " + " | ".join(STEP_NAMES) + " | total |",
-              "|---" * (len(STEP_NAMES) + 2) + "|"]  # fmt: skip
+    lines += [
+        "",
+        "## Wall times (minutes)",
+        "",
+        "| dataset / method | " + " | ".join(STEP_NAMES) + " | total |",
+        "|---" * (len(STEP_NAMES) + 2) + "|",
+    ]
     for key, steps in sorted(wall["per_method"].items()):
         cells = [minutes(steps[s]) if s in steps else "" for s in STEP_NAMES]
         lines.append(f"| {key} | " + " | ".join(cells) + f" | {minutes(sum(steps.values()))} |")
@@ -334,10 +414,15 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
         lines.append(f"| **{dataset}** |" + " |" * len(STEP_NAMES) + f" {minutes(seconds)} |")
     lines += ["", "## Steps", "", "Every command, in order, with its exit status and wall time:", ""]
     for e in summary["steps"]:
-        lines.append(f"- {e['started']} `{shown_in(e['command'], project_root(()))}`: exit {e['returncode']}, {e['wall_s']:.0f} s")
+        lines.append(
+            f"- {e['started']} `{shown_in(e['command'], project_root(()))}`: "
+            f"exit {e['returncode']}, {e['wall_s']:.0f} s"
+        )
     if summary["failed_steps"]:
-        lines += ["", "## Failed steps", ""] + [f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'], project_root(()))}`"
-                                                for e in summary["failed_steps"]]  # fmt: skip
+        lines += ["", "## Failed steps", ""] + [
+            f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'], project_root(()))}`"
+            for e in summary["failed_steps"]
+        ]
     md_path.write_text("\n".join(lines) + "\n")
     return json_path, md_path
 
@@ -349,26 +434,40 @@ STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.reproduce", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scale", default=os.environ.get("STOCHMOTION_REPRODUCE_SCALE", "cpu_small"), choices=sorted(SCALES))
+    parser = argparse.ArgumentParser(
+        prog="python -m stochmotion.reports.reproduce", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "--scale", default=os.environ.get("STOCHMOTION_REPRODUCE_SCALE", "cpu_small"), choices=sorted(SCALES)
+    )
     parser.add_argument("--dataset", default="all", choices=("all", *DATASETS))
     known = trained_methods()
-    parser.add_argument("--methods", default=",".join(known), help=f"comma-separated subset of {','.join(known)} (conf/conditioning)")
+    parser.add_argument(
+        "--methods", default=",".join(known), help=f"comma-separated subset of {','.join(known)} (conf/conditioning)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", help="where the runs go (default runs/SCALE)")
     parser.add_argument("--out", help="where tables, figures and the record go (default reports/SCALE)")
-    parser.add_argument("--source", action="append", default=[], metavar="DATASET=PATH",
-                        help="the release of a dataset, if not in the default place (repeatable)")
+    parser.add_argument(
+        "--source",
+        action="append",
+        default=[],
+        metavar="DATASET=PATH",
+        help="the release of a dataset, if not in the default place (repeatable)",
+    )
     parser.add_argument("--train-arg", action="append", default=[], help="extra train.py override (repeatable)")
     parser.add_argument("--eval-arg", action="append", default=[], help="extra evaluate.py override (repeatable)")
     parser.add_argument("--report-arg", action="append", default=[], help="extra python -m stochmotion.reports option")
     parser.add_argument("--no-curves", action="store_true", help="skip the Fig. 5-6 training curves")
     parser.add_argument("--curves-on", default="h36m", help="datasets whose runs get Fig. 5-6 curves (default h36m)")
-    parser.add_argument("--settings", help="comma-separated subset of the scale's settings (default all); "
-                        "the report goes to OUT/<settings> unless --out is given")
+    parser.add_argument(
+        "--settings",
+        help="comma-separated subset of the scale's settings (default all); "
+        "the report goes to OUT/<settings> unless --out is given",
+    )
     parser.add_argument("--jobs", type=int, default=1, help="training runs at a time, the cores shared out (default 1)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
-    args = parser.parse_args(argv)  # fmt: skip
+    args = parser.parse_args(argv)
     methods = tuple(m for m in args.methods.split(",") if m)
     unknown = sorted(set(methods) - set(known))
     sources = dict(s.split("=", 1) for s in args.source if "=" in s)
@@ -379,20 +478,46 @@ def main(argv: list[str] | None = None) -> int:
     if args.settings:
         settings = tuple(s for s in args.settings.split(",") if s)
         if not settings or set(settings) - set(scale.settings):
-            print(f"error: --settings {args.settings}: the {scale.name} scale has {', '.join(scale.settings) or 'no settings'}",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"error: --settings {args.settings}: "
+                f"the {scale.name} scale has {', '.join(scale.settings) or 'no settings'}",
+                file=sys.stderr,
+            )
             return 2
         scale = dataclasses.replace(scale, settings=settings)
     runs = Path(args.runs or f"runs/{args.scale}").resolve()
-    out = Path(args.out or f"reports/{args.scale}" + (f"/{'+'.join(scale.settings)}" if args.settings else "")).resolve()
-    report_args = tuple(args.report_arg) + (("--setting", scale.settings[0]) if args.settings and len(scale.settings) == 1 else ())
-    reproduction = Reproduction(scale, runs, out, args.seed, sources, tuple(args.train_arg),
-                                tuple(args.eval_arg), not args.no_curves, args.dry_run, report_args,
-                                tuple(args.curves_on.split(",")), args.jobs)  # fmt: skip
+    out = Path(
+        args.out or f"reports/{args.scale}" + (f"/{'+'.join(scale.settings)}" if args.settings else "")
+    ).resolve()
+    report_args = tuple(args.report_arg) + (
+        ("--setting", scale.settings[0]) if args.settings and len(scale.settings) == 1 else ()
+    )
+    reproduction = Reproduction(
+        scale,
+        runs,
+        out,
+        args.seed,
+        sources,
+        tuple(args.train_arg),
+        tuple(args.eval_arg),
+        not args.no_curves,
+        args.dry_run,
+        report_args,
+        tuple(args.curves_on.split(",")),
+        args.jobs,
+    )
     started = time.time()
-    command = shlex.join([sys.executable, "-m", "stochmotion.reports.reproduce", *(sys.argv[1:] if argv is None else argv)])
-    reproduction.log(event="start", command=command, started=time.strftime("%Y-%m-%dT%H:%M:%S"), git=git_state(),
-                     machine=machine(), scale=args.scale)  # fmt: skip
+    command = shlex.join(
+        [sys.executable, "-m", "stochmotion.reports.reproduce", *(sys.argv[1:] if argv is None else argv)]
+    )
+    reproduction.log(
+        event="start",
+        command=command,
+        started=time.strftime("%Y-%m-%dT%H:%M:%S"),
+        git=git_state(),
+        machine=machine(),
+        scale=args.scale,
+    )
     for dataset in DATASETS if args.dataset == "all" else (args.dataset,):
         reproduction.dataset(dataset, methods)
     if not args.dry_run:

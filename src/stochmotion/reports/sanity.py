@@ -33,8 +33,16 @@ TOLERANCE = 0.05  # how far from 0.5 real motion's Quality may be
 
 def evaluate(baseline: str, data: str, out: Path, overrides: list[str]) -> tuple[list[str], dict, float]:
     """(command, metrics.json, wall seconds) of one `evaluate.py` run."""
-    command = [sys.executable, "evaluate.py", f"baseline={baseline}", f"data={data}", "inception=false",
-               f"hydra.run.dir={out}", "overwrite=true", *overrides]  # fmt: skip
+    command = [
+        sys.executable,
+        "evaluate.py",
+        f"baseline={baseline}",
+        f"data={data}",
+        "inception=false",
+        f"hydra.run.dir={out}",
+        "overwrite=true",
+        *overrides,
+    ]
     started = time.perf_counter()
     done = subprocess.run(command, cwd=project_root(("evaluate.py",)), capture_output=True, text=True)
     if done.returncode != 0:
@@ -48,24 +56,42 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--source", default=None, help="the release's zip, folder or URL (real data)")
     parser.add_argument("--runs", default="runs/quality_sanity", help="where the two evaluations go")
     parser.add_argument("--out", default="reports/quality_sanity", help="where <data>.json goes")
-    parser.add_argument("--spread-seeds", type=int, nargs="*", default=[1, 2, 3, 4],
-                        help="further Quality seeds for real motion (default 1 2 3 4)")  # fmt: skip
+    parser.add_argument(
+        "--spread-seeds",
+        type=int,
+        nargs="*",
+        default=[1, 2, 3, 4],
+        help="further Quality seeds for real motion (default 1 2 3 4)",
+    )
     parser.add_argument("overrides", nargs="*", help="more evaluate.py overrides, e.g. quality_n=500")
     args = parser.parse_args(argv)
     overrides = ([f"data.source={args.source}"] if args.source else []) + args.overrides
     runs = Path(args.runs) / args.data
-    record: dict = {"data": args.data, "invocation": shown_in(shlex.join([sys.executable, "-m", "stochmotion.reports.sanity", *(argv or sys.argv[1:])])),
-                    "git": git_state(), "machine": machine(), "evaluations": {}}  # fmt: skip
+    record: dict = {
+        "data": args.data,
+        "invocation": shown_in(
+            shlex.join([sys.executable, "-m", "stochmotion.reports.sanity", *(argv or sys.argv[1:])])
+        ),
+        "git": git_state(),
+        "machine": machine(),
+        "evaluations": {},
+    }
     started = time.perf_counter()
     for baseline in ("real_motion", "zero_velocity"):
         command, metrics, wall = evaluate(baseline, args.data, (runs / baseline).absolute(), overrides)
-        record["evaluations"][baseline] = {"command": shown_in(shlex.join(command)), "quality": metrics["quality"],
-                                           "note": shown_in(metrics["notes"]["quality"]),
-                                           "metrics": shown(runs / baseline / "metrics.json"), "wall_s": round(wall, 1)}  # fmt: skip
+        record["evaluations"][baseline] = {
+            "command": shown_in(shlex.join(command)),
+            "quality": metrics["quality"],
+            "note": shown_in(metrics["notes"]["quality"]),
+            "metrics": shown(runs / baseline / "metrics.json"),
+            "wall_s": round(wall, 1),
+        }
     spread = {0: record["evaluations"]["real_motion"]["quality"]}
     with tempfile.TemporaryDirectory() as scratch:
         for seed in args.spread_seeds:
-            _, metrics, _ = evaluate("real_motion", args.data, Path(scratch) / f"seed{seed}", [*overrides, f"quality_seed={seed}"])
+            _, metrics, _ = evaluate(
+                "real_motion", args.data, Path(scratch) / f"seed{seed}", [*overrides, f"quality_seed={seed}"]
+            )
             spread[seed] = metrics["quality"]
     real, zero = spread[0], record["evaluations"]["zero_velocity"]["quality"]
     values = list(spread.values())

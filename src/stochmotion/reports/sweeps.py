@@ -9,7 +9,8 @@ A sweep file (`sweeps/<name>.yaml`) is a `# @package _global_` config that train
 `+sweeps=<name>` once `hydra.searchpath` includes the repository root: its
 `hydra.sweeper.params` are the axes (data x conditioning x seed) and its `sweep:` block names
 the tables and figures it is for and whether the driver measures the Quality of every periodic
-checkpoint. The conditioning axis and the baselines come from conf/ (stochmotion.methods). The scale is the experiment (`experiment=cpu_small` or `experiment=paper`).
+checkpoint. The conditioning axis and the baselines come from conf/ (stochmotion.methods). The
+scale is the experiment (`experiment=cpu_small` or `experiment=paper`).
 
 The driver runs, in order, each step being a plain command it prints first:
 
@@ -40,8 +41,9 @@ from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from stochmotion import methods as registry
 from stochmotion import resolvers  # noqa: F401  (the sweep files' `stochmotion_schemes` resolver)
@@ -65,33 +67,47 @@ class Scale:
 
 SCALES: dict[str, Scale] = {
     "paper": Scale(
-        "paper", "paper", "0,1,2",
+        "paper",
+        "paper",
+        "0,1,2",
         evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=25000"),
         curves_train=("callbacks.periodic_checkpoint.every_n_train_steps=2000",),
         curves=("--n-conditions", "50", "--k", "50", "--quality-n", "5000", "--quality-epochs", "10"),
     ),
     "cpu_small": Scale(
-        "cpu_small", "cpu_small", "0",
+        "cpu_small",
+        "cpu_small",
+        "0",
         evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
         curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
     ),
     # Human3.6M only, 20K iterations, under the two teacher-forcing lengths (conf/experiment/cpu_long*.yaml).
     "cpu_long": Scale(
-        "cpu_long", "cpu_long", "0",
+        "cpu_long",
+        "cpu_long",
+        "0",
         evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
         curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
         settings=("cpu_long", "cpu_long_short_tf"),
     ),
     # Minutes in all, for tests of the machinery: the numbers mean nothing.
     "smoke": Scale(
-        "smoke", "smoke", "0",
+        "smoke",
+        "smoke",
+        "0",
         evaluate=("k=4", "n_conditions=6", "euler_k=4", "inception=false", "quality=false"),
-        train=("data.windows_per_epoch=128", "data.val_windows=32", "trainer.max_epochs=2",
-               "model.hidden_size=16", "trainer.enable_progress_bar=false",
-               "trainer.enable_model_summary=false", "callbacks.periodic_checkpoint.every_n_train_steps=2"),
+        train=(
+            "data.windows_per_epoch=128",
+            "data.val_windows=32",
+            "trainer.max_epochs=2",
+            "model.hidden_size=16",
+            "trainer.enable_progress_bar=false",
+            "trainer.enable_model_summary=false",
+            "callbacks.periodic_checkpoint.every_n_train_steps=2",
+        ),
         curves_train=("callbacks.training_curves.n_conditions=6", "callbacks.training_curves.k=4"),
         curves=("--n-conditions", "6", "--k", "4", "--quality-n", "16", "--quality-epochs", "1"),
-    ),  # fmt: skip
+    ),
 }
 
 
@@ -128,19 +144,27 @@ def load_sweep(name: str) -> Sweep:
     if not path.is_file():
         raise ValueError(f"no sweep {name!r}: expected {path}; available: {', '.join(available_sweeps())}")
     conf = OmegaConf.load(path)
-    info = OmegaConf.to_container(conf.get("sweep") or OmegaConf.create(), resolve=True)
+    if not isinstance(conf, DictConfig):
+        raise ValueError(f"{path}: a sweep file is a mapping (sweep:, hydra.sweeper.params:), not a list")
+    info = cast(dict, OmegaConf.to_container(conf.get("sweep") or OmegaConf.create(), resolve=True))
     node = OmegaConf.select(conf, "hydra.sweeper.params")
-    params = OmegaConf.to_container(node, resolve=True) if node is not None else {}
+    params = cast(dict, OmegaConf.to_container(node, resolve=True)) if node is not None else {}
     missing = [key for key in ("data", "conditioning") if key not in params]
     if missing:
         raise ValueError(f"{path}: hydra.sweeper.params lacks {missing}")
     split = lambda value: tuple(str(value).split(","))  # noqa: E731
     tables, figures = tuple(info.get("tables") or ()), tuple(info.get("figures") or ())
     return Sweep(
-        name=name, path=path, datasets=split(params["data"]), methods=split(params["conditioning"]),
-        seeds=str(params.get("seed", "0")), baselines=registry.baselines(tables),
-        quality_curves=bool(info.get("quality_curves", False)), tables=tables, figures=figures,
-    )  # fmt: skip
+        name=name,
+        path=path,
+        datasets=split(params["data"]),
+        methods=split(params["conditioning"]),
+        seeds=str(params.get("seed", "0")),
+        baselines=registry.baselines(tables),
+        quality_curves=bool(info.get("quality_curves", False)),
+        tables=tables,
+        figures=figures,
+    )
 
 
 # ------------------------------------------------------------------------------ commands
@@ -162,24 +186,48 @@ def launcher_overrides(launcher: str, jobs: int) -> list[str]:
     return ["hydra/launcher=local_parallel", f"hydra.launcher.n_jobs={jobs}"] if jobs > 1 else []
 
 
-def train_command(sweep: Sweep, scale: Scale, seeds: str, sweep_dir: Path, launcher: str = "local",
-                  jobs: int = 1, overrides: Sequence[str] = ()) -> list[str]:  # fmt: skip
+def train_command(
+    sweep: Sweep,
+    scale: Scale,
+    seeds: str,
+    sweep_dir: Path,
+    launcher: str = "local",
+    jobs: int = 1,
+    overrides: Sequence[str] = (),
+) -> list[str]:
     """The Hydra multirun of a sweep at a scale."""
     extra = list(scale.train) + (list(scale.curves_train) if sweep.quality_curves else [])
     return [
-        sys.executable, "train.py", "-m", f"hydra.searchpath=[{quoted('file://' + str(project_root()))}]",
-        f"+sweeps={sweep.name}", f"experiment={scale.experiment}", f"seed={seeds}",
-        f"hydra.sweep.dir={quoted(sweep_dir)}", *launcher_overrides(launcher, jobs), *extra, *overrides,
-    ]  # fmt: skip
+        sys.executable,
+        "train.py",
+        "-m",
+        f"hydra.searchpath=[{quoted('file://' + str(project_root()))}]",
+        f"+sweeps={sweep.name}",
+        f"experiment={scale.experiment}",
+        f"seed={seeds}",
+        f"hydra.sweep.dir={quoted(sweep_dir)}",
+        *launcher_overrides(launcher, jobs),
+        *extra,
+        *overrides,
+    ]
 
 
 def evaluate_command(run_dir: Path, scale: Scale, overrides: Sequence[str] = ()) -> list[str]:
     return [sys.executable, "evaluate.py", f"run_dir={quoted(run_dir)}", *scale.evaluate, *overrides]
 
 
-def baseline_command(baseline: str, dataset: str, out_dir: Path, scale: Scale, overrides: Sequence[str] = ()) -> list[str]:
-    return [sys.executable, "evaluate.py", f"baseline={baseline}", f"data={dataset}",
-            f"hydra.run.dir={quoted(out_dir)}", *scale.evaluate, *overrides]  # fmt: skip
+def baseline_command(
+    baseline: str, dataset: str, out_dir: Path, scale: Scale, overrides: Sequence[str] = ()
+) -> list[str]:
+    return [
+        sys.executable,
+        "evaluate.py",
+        f"baseline={baseline}",
+        f"data={dataset}",
+        f"hydra.run.dir={quoted(out_dir)}",
+        *scale.evaluate,
+        *overrides,
+    ]
 
 
 def curves_command(run_dirs: Sequence[Path], scale: Scale) -> list[str]:
@@ -240,20 +288,38 @@ def training_runs(folder: Path) -> list[Path]:
 # ------------------------------------------------------------------------------ driver
 
 
-def drive(sweep: Sweep, scale: Scale, runs: Path, out: Path, seeds: str | None = None, launcher: str = "local",
-          jobs: int = 1, overrides: Sequence[str] = (), dry_run: bool = False) -> int:  # fmt: skip
+def drive(
+    sweep: Sweep,
+    scale: Scale,
+    runs: Path,
+    out: Path,
+    seeds: str | None = None,
+    launcher: str = "local",
+    jobs: int = 1,
+    overrides: Sequence[str] = (),
+    dry_run: bool = False,
+) -> int:
     """Train, evaluate and report one sweep; returns 0 when every step succeeded."""
     stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
     sweep_dir = (runs / sweep.name / stamp).resolve()
     seeds = seeds or scale.seeds
-    print(f"# {sweep.name} ({sweep.path.name}): data {','.join(sweep.datasets)} x conditioning "
-          f"{','.join(sweep.methods)} x seed {seeds}; baselines: {','.join(sweep.baselines) or 'none'}", flush=True)  # fmt: skip
+    print(
+        f"# {sweep.name} ({sweep.path.name}): data {','.join(sweep.datasets)} x conditioning "
+        f"{','.join(sweep.methods)} x seed {seeds}; baselines: {','.join(sweep.baselines) or 'none'}",
+        flush=True,
+    )
     results = [run(train_command(sweep, scale, seeds, sweep_dir, launcher, jobs, overrides), thread_env(jobs), dry_run)]
     if results[0].returncode != 0:
-        print(f"warning: some training jobs failed (exit {results[0].returncode}); continuing with the others", file=sys.stderr)
+        print(
+            f"warning: some training jobs failed (exit {results[0].returncode}); continuing with the others",
+            file=sys.stderr,
+        )
     data_overrides = [o for o in overrides if o.startswith(("data.source=", "paths."))]
-    evaluations = [baseline_command(b, d, sweep_dir / f"{d}_{b}", scale, data_overrides)
-                   for b in sweep.baselines for d in sweep.datasets]  # fmt: skip
+    evaluations = [
+        baseline_command(b, d, sweep_dir / f"{d}_{b}", scale, data_overrides)
+        for b in sweep.baselines
+        for d in sweep.datasets
+    ]
     finished = [] if dry_run else [r for r in training_runs(sweep_dir) if run_state(r) == "finished"]
     evaluations += [evaluate_command(r, scale) for r in finished if not (r / "eval" / "metrics.json").is_file()]
     results += run_all(evaluations, jobs, dry_run)
@@ -267,8 +333,11 @@ def drive(sweep: Sweep, scale: Scale, runs: Path, out: Path, seeds: str | None =
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.sweeps", description=__doc__.split("\n\n")[0],
-                                     epilog="Arguments after -- are passed to train.py (e.g. data.source=...).")  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="python -m stochmotion.reports.sweeps",
+        description=__doc__.split("\n\n")[0],
+        epilog="Arguments after -- are passed to train.py (e.g. data.source=...).",
+    )
     parser.add_argument("sweep", help=f"one of: {', '.join(available_sweeps())}")
     parser.add_argument("--scale", default="cpu_small", choices=sorted(SCALES))
     parser.add_argument("--seeds", help="seed axis, e.g. 0,1,2 (default: 0,1,2 at paper scale, 0 otherwise)")

@@ -39,6 +39,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -52,8 +53,13 @@ STANDARD_ACTIONS = ("walking", "eating", "smoking", "discussion")
 DATASET_LABELS = {"h36m": "Human3.6M", "cmu": "CMU Mocap", "synthetic": "synthetic"}
 LITERATURE_COLUMNS = ("table", "dataset", "method", "action", "metric", "value", "citation", "source_table", "note")
 FIGURE_FILES = ("fig4_samples.png", "samples.gif", "fig5_latent_diversity.png", "fig6_diversity_quality.png")
-OUTPUT_FILES = (*(f"table{i}.{ext}" for i in (1, 2, 3) for ext in ("md", "tex", "csv")), "euler_error.md",
-                "euler_error.csv", *FIGURE_FILES, "index.md")  # fmt: skip
+OUTPUT_FILES = (
+    *(f"table{i}.{ext}" for i in (1, 2, 3) for ext in ("md", "tex", "csv")),
+    "euler_error.md",
+    "euler_error.csv",
+    *FIGURE_FILES,
+    "index.md",
+)
 
 
 def method_label(method: str) -> str:
@@ -97,7 +103,9 @@ class Cell:
     mean: float | None = None
     std: float | None = None
     n: int = 0
-    status: str = "ok"  # ok | reported | not reported | failed | incomplete | not evaluated | missing | unavailable | unreadable
+    status: str = (
+        "ok"  # ok | reported | not reported | failed | incomplete | not evaluated | missing | unavailable | unreadable
+    )
     notes: list[str] = field(default_factory=list)
     digits: int | None = None  # a reported number keeps the decimals of its source, not the column's
 
@@ -123,9 +131,12 @@ def select(results: Sequence[Result], method: str, dataset: str, setting: str) -
     return list(usable.values()), problems
 
 
-def make_cell(usable: Sequence[Result], problems: Sequence[Result], key: tuple[str, ...], method: str, dataset: str) -> Cell:
+def make_cell(
+    usable: Sequence[Result], problems: Sequence[Result], key: tuple[str, ...], method: str, dataset: str
+) -> Cell:
     values, reasons = [], []
     for r in usable:
+        assert r.metrics is not None, "a usable result (status ok) has its metrics.json"
         value = lookup(r.metrics, key)
         if isinstance(value, (int, float)) and math.isfinite(value):
             values.append(float(value))
@@ -179,42 +190,55 @@ class TableSpec:
 
 
 def table1_spec() -> TableSpec:
-    columns = (Column("diversity", "Diversity", ("diversity",), 3), Column("quality", "Quality", ("quality",), 3),
-               Column("inception_score", "IS", ("inception_score", "mean"), 2), Column("elbo", "ELBO", ("elbo",), 1),
-               Column("kl_test", "KL", ("kl_test",), 2), Column("kl_train_final", "Tr KL", ("kl_train_final",), 2))  # fmt: skip
+    columns = (
+        Column("diversity", "Diversity", ("diversity",), 3),
+        Column("quality", "Quality", ("quality",), 3),
+        Column("inception_score", "IS", ("inception_score", "mean"), 2),
+        Column("elbo", "ELBO", ("elbo",), 1),
+        Column("kl_test", "KL", ("kl_test",), 2),
+        Column("kl_train_final", "Tr KL", ("kl_train_final",), 2),
+    )
     return TableSpec(
-        "table1", "Table 1: quality and diversity of the stochastic schemes",
+        "table1",
+        "Table 1: quality and diversity of the stochastic schemes",
         "Diversity in the model's output space (higher: more diverse), Quality = 1 - held-out accuracy of a "
         "real-vs-generated classifier (0.5: indistinguishable), conditional Inception Score (IS), test ELBO "
         "(reconstruction + KL, lower is better) with its KL, and the training KL at the end of training (Tr KL); "
         "SPEC 5. Reference rows, computed by the same code: real test motion offered as a method's samples "
         "(`baseline=real_motion`; its Quality must be about 0.5) and the zero-velocity baseline.",
-        methods.rows_of("table1"), tuple(Group(d, DATASET_LABELS[d], d, columns) for d in ("h36m", "cmu")),
+        methods.rows_of("table1"),
+        tuple(Group(d, DATASET_LABELS[d], d, columns) for d in ("h36m", "cmu")),
         references=methods.references_of("table1"),
-    )  # fmt: skip
+    )
 
 
 def euler_groups(actions: Sequence[str], horizons: Sequence[str]) -> tuple[Group, ...]:
-    return tuple(Group(a, a, "h36m", tuple(Column(ms, f"{ms}", ("euler_error", a, ms), 2) for ms in horizons)) for a in actions)
+    return tuple(
+        Group(a, a, "h36m", tuple(Column(ms, f"{ms}", ("euler_error", a, ms), 2) for ms in horizons)) for a in actions
+    )
 
 
 def table2_spec(actions: Sequence[str], horizons: Sequence[str]) -> TableSpec:
     return TableSpec(
-        "table2", "Table 2: best-of-K Euler-angle error of the stochastic schemes on Human3.6M",
+        "table2",
+        "Table 2: best-of-K Euler-angle error of the stochastic schemes on Human3.6M",
         "S-MSE (SPEC 5): per standard window (SPEC 4.1) the sample of lowest mean error over the 25 evaluated "
         "frames, out of K = euler_k samples; Euler-angle error (radians) at each horizon (ms), mean over 8 windows.",
-        methods.rows_of("table2"), euler_groups(actions, horizons),
-    )  # fmt: skip
+        methods.rows_of("table2"),
+        euler_groups(actions, horizons),
+    )
 
 
 def table3_spec(actions: Sequence[str], horizons: Sequence[str]) -> TableSpec:
     return TableSpec(
-        "table3", "Table 3: Euler-angle error beside deterministic methods on Human3.6M",
+        "table3",
+        "Table 3: Euler-angle error beside deterministic methods on Human3.6M",
         "Computed rows: the zero-velocity baseline, the deterministic GRU (conditioning=none) and Mix-and-Match "
         "(best of K = euler_k samples). Reported rows: numbers published by others, read from the literature CSV, "
         "with their citations; they come from other code and training budgets.",
-        methods.rows_of("table3"), euler_groups(actions, horizons),
-    )  # fmt: skip
+        methods.rows_of("table3"),
+        euler_groups(actions, horizons),
+    )
 
 
 def decimals(text: str) -> int | None:
@@ -263,7 +287,7 @@ def literature_rows(spec: TableSpec, literature: Sequence[dict]) -> list[Row]:
     entries: dict[tuple[str, str], list[dict]] = {}
     for entry in (e for e in literature if e["table"] == spec.name and e["method"]):
         entries.setdefault((entry["method"], entry["citation"]), []).append(entry)
-    rows = []
+    rows: list[Row] = []
     for (method, citation), found in entries.items():
         row = Row(f"reported:{len(rows)}", method, "reported", {}, citation=citation)
         notes = {e["note"] for e in found}
@@ -277,7 +301,9 @@ def literature_rows(spec: TableSpec, literature: Sequence[dict]) -> list[Row]:
                     if where not in row.provenance:
                         row.provenance.append(where)
                     cell_notes = [entry["note"]] if entry["note"] and not shared else []
-                    row.cells[(group.key, column.key)] = Cell(entry["value"], None, 1, "reported", cell_notes, entry["digits"])
+                    row.cells[(group.key, column.key)] = Cell(
+                        entry["value"], None, 1, "reported", cell_notes, entry["digits"]
+                    )
         for group in spec.groups:
             for column in group.columns:
                 row.cells.setdefault((group.key, column.key), Cell(status="not reported"))
@@ -287,8 +313,11 @@ def literature_rows(spec: TableSpec, literature: Sequence[dict]) -> list[Row]:
 
 def literature_notes(spec: TableSpec, literature: Sequence[dict]) -> list[str]:
     """The literature's notes on a whole table, each with its source."""
-    return [f"{e['note']} ({e['citation']}, {e['source_table']})" if e["citation"] else e["note"]
-            for e in literature if e["table"] == spec.name and not e["method"] and e["note"]]  # fmt: skip
+    return [
+        f"{e['note']} ({e['citation']}, {e['source_table']})" if e["citation"] else e["note"]
+        for e in literature
+        if e["table"] == spec.name and not e["method"] and e["note"]
+    ]
 
 
 def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> list[Row]:
@@ -304,7 +333,9 @@ def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> l
                 seeds = ", ".join(str(r.seed) for r in sorted(usable, key=lambda r: (r.seed is None, r.seed or 0)))
                 runs = ", ".join(f"`{shown(r.path)}`" for r in usable)
                 seeds = f"seed {seeds}" if len(usable) == 1 else f"seeds {seeds}"
-                row.provenance.append(f"{group.dataset}, {seeds}: {runs}" if not usable[0].baseline else f"{group.dataset}: {runs}")
+                row.provenance.append(
+                    f"{group.dataset}, {seeds}: {runs}" if not usable[0].baseline else f"{group.dataset}: {runs}"
+                )
         provenance = dict.fromkeys(row.provenance)  # Euler groups share the dataset: list it once
         row.provenance = list(provenance)
         rows.append(row)
@@ -372,8 +403,15 @@ def row_label(row: Row) -> str:
 
 def to_markdown(tables: Sequence[Table]) -> str:
     spec = tables[0].spec
-    lines = [f"# {spec.title}", "", spec.caption, "", "Cells: mean over seeds ± sample std when several seeds exist. "
-             "A cell without a number says why; numbers in brackets refer to the notes below each table.", ""]  # fmt: skip
+    lines = [
+        f"# {spec.title}",
+        "",
+        spec.caption,
+        "",
+        "Cells: mean over seeds ± sample std when several seeds exist. "
+        "A cell without a number says why; numbers in brackets refer to the notes below each table.",
+        "",
+    ]
     lines += [line for note in tables[0].reported_notes for line in (f"Reported rows: {note}", "")]
     for table in tables:
         lines += [f"## Setting: {table.setting}", ""]
@@ -397,8 +435,19 @@ def to_markdown(tables: Sequence[Table]) -> str:
 
 
 def latex_escape(text: str) -> str:
-    replace = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-               "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "`": ""}  # fmt: skip
+    replace = {
+        "\\": r"\textbackslash{}",
+        "&": r"\&",
+        "%": r"\%",
+        "$": r"\$",
+        "#": r"\#",
+        "_": r"\_",
+        "{": r"\{",
+        "}": r"\}",
+        "~": r"\textasciitilde{}",
+        "^": r"\textasciicircum{}",
+        "`": "",
+    }
     return "".join(replace.get(ch, ch) for ch in text)
 
 
@@ -408,7 +457,11 @@ def to_latex(tables: Sequence[Table]) -> str:
     for table in tables:
         n = len(columns_of(spec))
         out += [r"\begin{table*}[t]", r"\centering", r"\small", r"\begin{tabular}{l" + "c" * n + "}", r"\toprule"]
-        out.append(" & " + " & ".join(rf"\multicolumn{{{len(g.columns)}}}{{c}}{{{latex_escape(g.label)}}}" for g in spec.groups) + r" \\")
+        out.append(
+            " & "
+            + " & ".join(rf"\multicolumn{{{len(g.columns)}}}{{c}}{{{latex_escape(g.label)}}}" for g in spec.groups)
+            + r" \\"
+        )
         start, rules = 2, []
         for g in spec.groups:
             rules.append(rf"\cmidrule(lr){{{start}-{start + len(g.columns) - 1}}}")
@@ -422,15 +475,27 @@ def to_latex(tables: Sequence[Table]) -> str:
             cells = []
             for group, column in columns_of(spec):
                 text, marks = cell_text(table, row.cells[(group.key, column.key)], column.digits, plus_minus="$\\pm$")
-                text = text if "$" in text or text[:1].isdigit() or text[:1] == "-" else rf"\textit{{{latex_escape(text)}}}"
+                text = (
+                    text
+                    if "$" in text or text[:1].isdigit() or text[:1] == "-"
+                    else rf"\textit{{{latex_escape(text)}}}"
+                )
                 cells.append(text + (rf"\textsuperscript{{{','.join(map(str, marks))}}}" if marks else ""))
-            label = latex_escape(row_name(row)) + (rf"\textsuperscript{{{','.join(map(str, row.marks))}}}" if row.marks else "")
+            label = latex_escape(row_name(row)) + (
+                rf"\textsuperscript{{{','.join(map(str, row.marks))}}}" if row.marks else ""
+            )
             out.append(f"{label} & " + " & ".join(cells) + r" \\")
         caption = " ".join([spec.caption] + [f"Reported rows: {note}" for note in table.reported_notes])
-        out += [r"\bottomrule", r"\end{tabular}",
-                rf"\caption{{{latex_escape(spec.title)} (setting: {latex_escape(table.setting)}). {latex_escape(caption)}}}"]  # fmt: skip
+        out += [
+            r"\bottomrule",
+            r"\end{tabular}",
+            rf"\caption{{{latex_escape(spec.title)} (setting: {latex_escape(table.setting)}). "
+            rf"{latex_escape(caption)}}}",
+        ]
         if table.notes:
-            out.append(r"\par\footnotesize " + " ".join(f"{i}. {latex_escape(t)}" for i, t in enumerate(table.notes, start=1)))
+            out.append(
+                r"\par\footnotesize " + " ".join(f"{i}. {latex_escape(t)}" for i, t in enumerate(table.notes, start=1))
+            )
         out += [r"\end{table*}", ""]
     return "\n".join(out)
 
@@ -448,12 +513,25 @@ def to_csv(tables: Sequence[Table], path: Path) -> None:
         writer.writeheader()
         for table in tables:
             for row in table.rows:
-                line = {"setting": table.setting, "method": row.key, "label": row.label, "source": row.source,
-                        "citation": row.citation, "sources": "; ".join(row.provenance)}  # fmt: skip
+                line: dict[str, Any] = {
+                    "setting": table.setting,
+                    "method": row.key,
+                    "label": row.label,
+                    "source": row.source,
+                    "citation": row.citation,
+                    "sources": "; ".join(row.provenance),
+                }
                 notes = []
                 for group, column in columns_of(spec):
                     cell, base = row.cells[(group.key, column.key)], f"{group.key}/{column.key}"
-                    line.update({base: cell.mean, f"{base}/std": cell.std, f"{base}/n": cell.n or None, f"{base}/status": cell.status})
+                    line.update(
+                        {
+                            base: cell.mean,
+                            f"{base}/std": cell.std,
+                            f"{base}/n": cell.n or None,
+                            f"{base}/status": cell.status,
+                        }
+                    )
                     notes += [t for t in cell.notes if t not in notes]
                 table_notes = table.reported_notes if row.source == "reported" else []
                 line["notes"] = " | ".join(table_notes + [table.notes[m - 1] for m in row.marks] + notes)
@@ -478,22 +556,42 @@ def euler_listing(results: Sequence[Result]) -> pd.DataFrame:
     for r in results:
         if r.status != "ok":
             continue
+        assert r.metrics is not None, "a usable result (status ok) has its metrics.json"
         for action, errors in (r.metrics.get("euler_error") or {}).items():
-            rows.append({"setting": r.setting or "-", "method": r.method, "dataset": r.dataset, "seed": r.seed, "action": action,
-                         **{ms: (errors or {}).get(ms) for ms in HORIZONS_MS}, "run": shown(r.path)})  # fmt: skip
+            rows.append(
+                {
+                    "setting": r.setting or "-",
+                    "method": r.method,
+                    "dataset": r.dataset,
+                    "seed": r.seed,
+                    "action": action,
+                    **{ms: (errors or {}).get(ms) for ms in HORIZONS_MS},
+                    "run": shown(r.path),
+                }
+            )
     return pd.DataFrame(rows, columns=["setting", "method", "dataset", "seed", "action", *HORIZONS_MS, "run"])
 
 
 def write_euler_table(table: pd.DataFrame, without_numbers: Sequence[Result], out: Path) -> list[Path]:
     csv_path, md_path = out / "euler_error.csv", out / "euler_error.md"
     table.to_csv(csv_path, index=False, float_format="%.4f")
-    lines = ["# Euler-angle error (radians) on the standard test windows", "",
-             "Every evaluated result, per action and horizon (ms): best of K = euler_k samples for stochastic "
-             "methods. Each block names the run it comes from.", ""]  # fmt: skip
+    lines = [
+        "# Euler-angle error (radians) on the standard test windows",
+        "",
+        "Every evaluated result, per action and horizon (ms): best of K = euler_k samples for stochastic "
+        "methods. Each block names the run it comes from.",
+        "",
+    ]
     if table.empty:
         lines.append("No evaluated run with an Euler error was found.")
     for (dataset, method, run), group in table.groupby(["dataset", "method", "run"], sort=True):
-        lines += [f"## {dataset}: {method}", "", f"Run: `{run}`", "", "| action | " + " | ".join(f"{ms} ms" for ms in HORIZONS_MS) + " |"]
+        lines += [
+            f"## {dataset}: {method}",
+            "",
+            f"Run: `{run}`",
+            "",
+            "| action | " + " | ".join(f"{ms} ms" for ms in HORIZONS_MS) + " |",
+        ]
         lines.append("|---" * (len(HORIZONS_MS) + 1) + "|")
         for action, errors in zip(group["action"], group[list(HORIZONS_MS)].to_numpy()):
             lines.append(f"| {action} | " + " | ".join("n/a" if pd.isna(e) else f"{e:.2f}" for e in errors) + " |")
@@ -511,37 +609,54 @@ def write_euler_table(table: pd.DataFrame, without_numbers: Sequence[Result], ou
 def pick_samples(results: Sequence[Result], path: Path | None) -> Result | None:
     """The result Fig. 4 and the GIF show: `path` if given, else a method of conf/ with fig4
     (Mix-and-Match) on Human3.6M, lowest seed; failing that, another trained scheme."""
-    with_samples = [r for r in results if r.samples is not None]
+    with_samples = [r for r in results if r.samples is not None and r.method and r.dataset]
     if path is not None:
         return next((r for r in with_samples if r.path.resolve() == path.resolve()), None)
     featured, trained = methods.drawn_in("fig4"), methods.schemes()
-    preference = lambda r: (r.method not in featured, r.dataset != "h36m", r.method not in trained, r.setting, r.seed or 0)  # noqa: E731
+
+    def preference(r: Result) -> tuple:
+        return (r.method not in featured, r.dataset != "h36m", r.method not in trained, r.setting, r.seed or 0)
+
     return min(with_samples, key=preference, default=None)
 
 
-def draw_figures(results: Sequence[Result], out: Path, samples_run: Path | None, condition: int | None) -> tuple[list[Path], list[str]]:
+def draw_figures(
+    results: Sequence[Result], out: Path, samples_run: Path | None, condition: int | None
+) -> tuple[list[Path], list[str]]:
     from stochmotion.reports import figures as F
 
     paths, problems = [], []
     chosen = pick_samples(results, samples_run)
     if chosen is None:
-        reason = (f"no evaluated run at {samples_run}" if samples_run else "no evaluated result with a samples.npz was found")
+        reason = (
+            f"no evaluated run at {samples_run}" if samples_run else "no evaluated result with a samples.npz was found"
+        )
         paths += [F.placeholder(out / "fig4_samples.png", "Fig. 4: samples of one condition", [reason])]
         problems.append(f"fig4 and samples.gif: {reason}")
     else:
-        for draw, name, title in ((F.fig4_samples, "fig4_samples.png", "Fig. 4: samples of one condition"),
-                                  (F.samples_gif, "samples.gif", None)):  # fmt: skip
+        samples, dataset, method = chosen.samples, chosen.dataset, chosen.method
+        assert samples is not None and dataset and method, "pick_samples picks a result with all three"
+        for draw, name, title in (
+            (F.fig4_samples, "fig4_samples.png", "Fig. 4: samples of one condition"),
+            (F.samples_gif, "samples.gif", None),
+        ):
             try:
-                paths.append(draw(chosen.samples, chosen.dataset, chosen.method, out / name, condition))
+                paths.append(draw(samples, dataset, method, out / name, condition))
             except (OSError, ValueError, KeyError) as error:  # a damaged samples.npz or a bad --condition
                 reason = f"{name}: cannot draw `{chosen.samples}`: {type(error).__name__}: {error}"
                 problems.append(reason)
                 if title:
                     paths.append(F.placeholder(out / name, title, [reason]))
-    curves = [F.Curve(r.method, r.dataset, r.seed, r.curves) for r in results
-              if r.curves is not None and r.status in ("ok", "not evaluated")]  # fmt: skip
-    for draw, name in ((F.fig5_latent_diversity, "fig5_latent_diversity.png"), (F.fig6_diversity_quality, "fig6_diversity_quality.png")):
-        path, missing, drawn = draw(curves, out / name)
+    curves = [
+        F.Curve(r.method, r.dataset, r.seed, r.curves)
+        for r in results
+        if r.curves is not None and r.method and r.dataset and r.status in ("ok", "not evaluated")
+    ]
+    for plot, name in (
+        (F.fig5_latent_diversity, "fig5_latent_diversity.png"),
+        (F.fig6_diversity_quality, "fig6_diversity_quality.png"),
+    ):
+        path, missing, drawn = plot(curves, out / name)
         paths.append(path)
         if drawn:
             problems.append(f"{name.split('_')[0]} draws {', '.join(method_label(m) for m in drawn)}")
@@ -561,18 +676,37 @@ def settings_of(results: Sequence[Result], only: str | None) -> list[str]:
     return found or ["default"]
 
 
-def write_index(out: Path, runs: Path, written: Sequence[Path], results: Sequence[Result], settings: Sequence[str],
-                figure_notes: Sequence[str], literature_problems: Sequence[str]) -> Path:  # fmt: skip
+def write_index(
+    out: Path,
+    runs: Path,
+    written: Sequence[Path],
+    results: Sequence[Result],
+    settings: Sequence[str],
+    figure_notes: Sequence[str],
+    literature_problems: Sequence[str],
+) -> Path:
     counts = pd.Series([r.status for r in results]).value_counts().to_dict() if results else {}
-    lines = ["# Reports", "", f"Generated by `python -m stochmotion.reports --runs {shown(runs)} --out {shown(out)}`.", "",
-             f"Settings: {', '.join(settings)}. Results found: {len(results)} "
-             f"({', '.join(f'{v} {k}' for k, v in sorted(counts.items())) or 'none'}).", "", "## Files", ""]  # fmt: skip
+    lines = [
+        "# Reports",
+        "",
+        f"Generated by `python -m stochmotion.reports --runs {shown(runs)} --out {shown(out)}`.",
+        "",
+        f"Settings: {', '.join(settings)}. Results found: {len(results)} "
+        f"({', '.join(f'{v} {k}' for k, v in sorted(counts.items())) or 'none'}).",
+        "",
+        "## Files",
+        "",
+    ]
     lines += [f"- [{p.name}]({p.name})" for p in written]
     if (out / "REPRODUCTION.md").is_file():
-        lines.append("- [REPRODUCTION.md](REPRODUCTION.md): how these files were made (commands, commit, machine, wall times)")
+        lines.append(
+            "- [REPRODUCTION.md](REPRODUCTION.md): how these files were made (commands, commit, machine, wall times)"
+        )
     problems = [r for r in results if r.status != "ok"]
     lines += ["", "## Results without numbers", ""]
-    lines += [f"- {r.method or '?'} / {r.dataset or '?'} / seed {r.seed}: {r.describe()}" for r in problems] or ["None."]
+    lines += [f"- {r.method or '?'} / {r.dataset or '?'} / seed {r.seed}: {r.describe()}" for r in problems] or [
+        "None."
+    ]
     lines += ["", "## Figures", ""] + [f"- {n}" for n in figure_notes]
     if literature_problems:
         lines += ["", "## Literature", ""] + [f"- {p}" for p in literature_problems]
@@ -585,7 +719,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m stochmotion.reports", description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", default="runs", help="folder searched for runs and evaluations")
     parser.add_argument("--out", default="reports", help="folder the tables and figures are written to")
-    parser.add_argument("--literature", default=None, help="CSV of published numbers (default: reports/literature.csv of the checkout; '' for none)")
+    parser.add_argument(
+        "--literature",
+        default=None,
+        help="CSV of published numbers (default: reports/literature.csv of the checkout; '' for none)",
+    )
     parser.add_argument("--setting", help="only runs of this training experiment (e.g. cpu_small)")
     parser.add_argument("--actions", default=",".join(STANDARD_ACTIONS), help="actions of Tables 2-3")
     parser.add_argument("--horizons", default=",".join(HORIZONS_MS), help="horizons (ms) of Tables 2-3")
@@ -605,8 +743,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     existing = [name for name in OUTPUT_FILES if (out / name).exists()]
     if existing and not args.force:
-        print(f"error: {out} already holds reports ({', '.join(existing)}); replace them with --force "
-              "(make tables FORCE=1) or choose another --out", file=sys.stderr)  # fmt: skip
+        print(
+            f"error: {out} already holds reports ({', '.join(existing)}); replace them with --force "
+            "(make tables FORCE=1) or choose another --out",
+            file=sys.stderr,
+        )
         return 1
     out.mkdir(parents=True, exist_ok=True)
     results = collect(runs)
@@ -618,17 +759,23 @@ def main(argv: list[str] | None = None) -> int:
     for spec in (table1_spec(), table2_spec(actions, horizons), table3_spec(actions, horizons)):
         written += write_table([build_table(spec, results, s, literature) for s in settings], out)
     without_numbers = [r for r in results if r.status != "ok"]
-    written += write_euler_table(euler_listing([r for r in results if r.baseline or r.setting in settings]), without_numbers, out)
+    written += write_euler_table(
+        euler_listing([r for r in results if r.baseline or r.setting in settings]), without_numbers, out
+    )
     figure_notes: list[str] = ["not drawn (--no-figures)"]
     if not args.no_figures:
         chosen = [r for r in results if r.baseline or r.setting in settings]
-        paths, figure_notes = draw_figures(chosen, out, Path(args.samples_run) if args.samples_run else None, args.condition)
+        paths, figure_notes = draw_figures(
+            chosen, out, Path(args.samples_run) if args.samples_run else None, args.condition
+        )
         written += paths
     written.append(write_index(out, runs, written, results, settings, figure_notes, literature_problems))
     for path in written:
         print(path)
     problems = [r for r in results if r.status != "ok"]
     if problems:
-        print(f"{len(problems)} result(s) without numbers are marked in the tables; see {out / 'index.md'}", file=sys.stderr)
+        print(
+            f"{len(problems)} result(s) without numbers are marked in the tables; see {out / 'index.md'}",
+            file=sys.stderr,
+        )
     return 0
-

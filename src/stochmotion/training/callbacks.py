@@ -62,7 +62,9 @@ class RNGState(Callback):
 
     def state_dict(self) -> dict:
         # Tensors and plain Python values only, so checkpoints load with torch.load(weights_only=True).
-        kind, keys, position, has_gauss, gauss = np.random.get_state()
+        legacy_state = np.random.get_state()
+        assert isinstance(legacy_state, tuple), "numpy's global generator is the legacy MT19937 (a tuple state)"
+        kind, keys, position, has_gauss, gauss = legacy_state
         numpy_state = (kind, torch.from_numpy(keys.astype(np.int64)), position, has_gauss, gauss)
         state = {"python": random.getstate(), "numpy": numpy_state, "torch": torch.get_rng_state()}
         if torch.cuda.is_available():
@@ -118,25 +120,40 @@ class FiniteGuard(Callback):
             if not math.isfinite(norm):
                 problems.append(f"the gradient norm is {norm}")
         if trainer.strategy.reduce_boolean_decision(bool(problems), all=False):
-            self._stop(trainer, " and ".join(problems) or "another process saw a non-finite loss or gradient",
-                       "stopped before the optimiser step, so the weights were not updated")  # fmt: skip
+            self._stop(
+                trainer,
+                " and ".join(problems) or "another process saw a non-finite loss or gradient",
+                "stopped before the optimiser step, so the weights were not updated",
+            )
 
     def on_validation_end(self, trainer, pl_module) -> None:
         if trainer.sanity_checking:
             return
-        problems = [f"{name} is {float(value)}" for name, value in trainer.callback_metrics.items()
-                    if name.startswith("val/") and not math.isfinite(float(value))]  # fmt: skip
+        problems = [
+            f"{name} is {float(value)}"
+            for name, value in trainer.callback_metrics.items()
+            if name.startswith("val/") and not math.isfinite(float(value))
+        ]
         broken = [name for name, p in pl_module.named_parameters() if not torch.isfinite(p).all()]
         if broken:
             problems.append(f"the weights {', '.join(broken[:3])}{' ...' if len(broken) > 3 else ''} are not finite")
         if trainer.strategy.reduce_boolean_decision(bool(problems), all=False):
-            self._stop(trainer, " and ".join(problems) or "another process saw a non-finite value",
-                       "stopped before this validation's checkpoints were written")  # fmt: skip
+            self._stop(
+                trainer,
+                " and ".join(problems) or "another process saw a non-finite value",
+                "stopped before this validation's checkpoints were written",
+            )
 
     @staticmethod
     def _stop(trainer, problem: str, consequence: str) -> None:
-        last = next((c.last_model_path for c in trainer.checkpoint_callbacks
-                     if isinstance(c, ModelCheckpoint) and c.last_model_path), None)  # fmt: skip
+        last = next(
+            (
+                c.last_model_path
+                for c in trainer.checkpoint_callbacks
+                if isinstance(c, ModelCheckpoint) and c.last_model_path
+            ),
+            None,
+        )
         where = f"the last good checkpoint is {last}, left untouched" if last else "no checkpoint had been written yet"
         raise NonFiniteError(
             f"{problem} at global step {trainer.global_step} (epoch {trainer.current_epoch}); training "

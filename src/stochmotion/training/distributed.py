@@ -78,7 +78,9 @@ def _store(current: Launch, timeout_s: float):
     if current.launcher == "torchrun":
         # torchrun's agent hosts a store at MASTER_ADDR:MASTER_PORT; a restart gets a new key.
         key = f"{START_KEY}/{os.environ.get('TORCHELASTIC_RUN_ID')}/{os.environ.get('TORCHELASTIC_RESTART_COUNT', 0)}"
-        return TCPStore(os.environ["MASTER_ADDR"], int(os.environ["MASTER_PORT"]), is_master=False, timeout=timeout), key
+        return TCPStore(
+            os.environ["MASTER_ADDR"], int(os.environ["MASTER_PORT"]), is_master=False, timeout=timeout
+        ), key
     from lightning.fabric.plugins.environments import SLURMEnvironment
 
     environment = SLURMEnvironment()
@@ -110,6 +112,7 @@ def agree_on_start(current: Launch, decision: dict | None, timeout_s: float) -> 
             + ("" if hosting else f" within {timeout_s:.0f} s; did rank 0 fail to start?")
         ) from error
     if current.is_rank_zero:
+        assert decision is not None, "rank 0 passes its decision"
         store.set(key, json.dumps(decision))
         # Wait until every rank has read it: rank 0 may be about to exit (a refused directory),
         # and under SLURM its store goes with it.

@@ -45,7 +45,7 @@ import traceback
 from collections.abc import Sequence
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NoReturn, cast
 
 import hydra
 import lightning as L
@@ -53,6 +53,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback as HydraCallback
 from hydra.types import RunMode
+from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
@@ -61,6 +62,10 @@ from stochmotion import resolvers  # noqa: F401  (conf/'s resolvers; Hydra's plu
 from stochmotion.files import write_text_atomically
 from stochmotion.training import distributed
 from stochmotion.training.callbacks import AtomicCheckpointIO
+
+if TYPE_CHECKING:
+    from stochmotion.data.datamodule import MotionDataModule
+    from stochmotion.model import Backbone
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +108,7 @@ def load_run_config(run_dir: str | os.PathLike, overrides: Sequence[str] = ()) -
     path = run_dir / CONFIG_FILE
     if not path.is_file():
         raise FileNotFoundError(f"resume: {path} not found; is {run_dir} a training run directory?")
-    saved = OmegaConf.to_container(OmegaConf.load(path))
+    saved = cast(dict, OmegaConf.to_container(OmegaConf.load(path)))
     saved = _replace_prefix(saved, str(saved["run_dir"]), str(run_dir))
     for old, new in MOVED_TARGETS.items():
         saved = _replace_prefix(saved, old, new)
@@ -112,7 +117,7 @@ def load_run_config(run_dir: str | os.PathLike, overrides: Sequence[str] = ()) -
         key = override.split("=", 1)[0].lstrip("+")
         if isinstance(OmegaConf.select(cfg, key), DictConfig):
             raise ValueError(f"resume: {override!r} selects a config group; only values can change")
-    return OmegaConf.merge(cfg, OmegaConf.from_dotlist([o.lstrip("+") for o in overrides]))
+    return cast(DictConfig, OmegaConf.merge(cfg, OmegaConf.from_dotlist([o.lstrip("+") for o in overrides])))
 
 
 def _resume_overrides() -> list[str]:
@@ -120,9 +125,7 @@ def _resume_overrides() -> list[str]:
     if not HydraConfig.initialized():
         return []
     task = HydraConfig.get().overrides.task
-    return [
-        o for o in task if o.split("=", 1)[0].lstrip("+") != "resume" and not o.startswith("hydra.")
-    ]
+    return [o for o in task if o.split("=", 1)[0].lstrip("+") != "resume" and not o.startswith("hydra.")]
 
 
 def method_name(cfg: DictConfig) -> str:
@@ -190,8 +193,13 @@ def run_status(run_dir: str | os.PathLike) -> dict:
     """
     run_dir = Path(run_dir)
     last = run_dir / LAST_CHECKPOINT
-    status = {"status": "incomplete", "error": None, "job": None, "overrides": [],
-              "last_checkpoint": str(last) if last.is_file() else None}  # fmt: skip
+    status: dict[str, Any] = {
+        "status": "incomplete",
+        "error": None,
+        "job": None,
+        "overrides": [],
+        "last_checkpoint": str(last) if last.is_file() else None,
+    }
     for name, outcome in ((FAILURE_FILE, "failed"), (METRICS_FILE, "finished")):
         path = run_dir / name
         if not path.is_file():
@@ -228,7 +236,9 @@ def record_failure(run_dir: Path, error: BaseException) -> None:
         "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     if distributed.launch().world_size > 1:
-        payload["rank"] = rank_zero_only.rank  # the global rank, once Lightning has set up the processes
+        # The global rank, once Lightning has set up the processes: an attribute that Lightning
+        # sets on the function at run time, which its type does not declare.
+        payload["rank"] = rank_zero_only.rank  # type: ignore[attr-defined]
     staged = write_text_atomically(run_dir / f".{FAILURE_FILE}.{os.getpid()}", json.dumps(payload, indent=2) + "\n")
     try:
         os.link(staged, run_dir / FAILURE_FILE)  # fails if another rank's is there
@@ -298,9 +308,13 @@ class RunGuard(HydraCallback):
         if current.launcher == "lightning" and not current.is_rank_zero:
             # Started by rank 0 with rank 0's hydra.run.dir, after rank 0's guard; on another node
             # the user gives it, since that node's time stamp would differ.
-            if not any(o.startswith("hydra.run.dir=") for o in OmegaConf.select(config, "hydra.overrides.hydra", default=[])):
-                _exit_with("Lightning's launcher on a node other than 0 (NODE_RANK > 0) needs hydra.run.dir=..., "
-                           "the same on every node; or start the ranks with torchrun or srun (docs/training.md)")
+            if not any(
+                o.startswith("hydra.run.dir=") for o in OmegaConf.select(config, "hydra.overrides.hydra", default=[])
+            ):
+                _exit_with(
+                    "Lightning's launcher on a node other than 0 (NODE_RANK > 0) needs hydra.run.dir=..., "
+                    "the same on every node; or start the ranks with torchrun or srun (docs/training.md)"
+                )
             return
         HydraConfig.instance().set_config(config)  # for ${hydra:...} in hydra.run.dir
         run_dir, error = str(Path(config.hydra.run.dir).absolute()), None
@@ -340,7 +354,8 @@ class RunGuard(HydraCallback):
         holding = [job.name for job in _jobs(sweep) if existing_run_entries(job)]
         if holding and not config.get("overwrite"):
             _exit_with(
-                f"{sweep} already holds the runs of a sweep ({', '.join(holding[:5])}{' ...' if len(holding) > 5 else ''}); "
+                f"{sweep} already holds the runs of a sweep "
+                f"({', '.join(holding[:5])}{' ...' if len(holding) > 5 else ''}); "
                 "choose another hydra.sweep.dir, or pass overwrite=true to replace the jobs that collide"
             )
 
@@ -361,16 +376,21 @@ def _jobs(sweep: Path) -> list[Path]:
     """The job directories of a sweep: its subfolders with Hydra's record or a run in them."""
     if not sweep.is_dir():
         return []
-    return [job for job in sorted(sweep.iterdir())
-            if job.is_dir() and ((job / ".hydra").is_dir() or existing_run_entries(job))]  # fmt: skip
+    return [
+        job
+        for job in sorted(sweep.iterdir())
+        if job.is_dir() and ((job / ".hydra").is_dir() or existing_run_entries(job))
+    ]
 
 
-def _exit_with(message: str) -> None:
+def _exit_with(message: str) -> NoReturn:
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(1)
 
 
-def trainer_problem(cfg: DictConfig, multirun: bool | None = None, ranks_started_outside: bool | None = None) -> str | None:
+def trainer_problem(
+    cfg: DictConfig, multirun: bool | None = None, ranks_started_outside: bool | None = None
+) -> str | None:
     """Why `cfg.trainer` cannot run here as asked, or None.
 
     Spawning strategies train in processes that cannot hand the trained model back to the
@@ -386,18 +406,24 @@ def trainer_problem(cfg: DictConfig, multirun: bool | None = None, ranks_started
     trainer = cfg.get("trainer") or {}
     strategy = str(trainer.get("strategy", "auto"))
     if strategy in distributed.SPAWNING_STRATEGIES:
-        return (f"trainer.strategy={strategy} is not supported: the spawned processes keep the trained model; "
-                "use trainer.strategy=ddp (Lightning's launcher, torchrun or srun; docs/training.md)")  # fmt: skip
+        return (
+            f"trainer.strategy={strategy} is not supported: the spawned processes keep the trained model; "
+            "use trainer.strategy=ddp (Lightning's launcher, torchrun or srun; docs/training.md)"
+        )
     processes = distributed.processes_per_node(trainer.get("devices", 1), str(trainer.get("accelerator", "cpu")))
     several = processes * int(trainer.get("num_nodes", 1) or 1) > 1
     if several and strategy.startswith("ddp") and trainer.get("use_distributed_sampler", True):
-        return ("trainer.use_distributed_sampler=true would split each rank's share of the windows again: "
-                "the datamodule shards them itself; keep it false (conf/trainer/ddp.yaml)")  # fmt: skip
+        return (
+            "trainer.use_distributed_sampler=true would split each rank's share of the windows again: "
+            "the datamodule shards them itself; keep it false (conf/trainer/ddp.yaml)"
+        )
     multirun = is_multirun() if multirun is None else multirun
     outside = distributed.launch().external if ranks_started_outside is None else ranks_started_outside
     if several and multirun and not outside:
-        return ("trainer=ddp in a sweep (-m): Lightning's launcher would start a whole sweep per rank; use "
-                "hydra/launcher=slurm with several tasks per node, or torchrun / srun per run (docs/training.md)")
+        return (
+            "trainer=ddp in a sweep (-m): Lightning's launcher would start a whole sweep per rank; use "
+            "hydra/launcher=slurm with several tasks per node, or torchrun / srun per run (docs/training.md)"
+        )
     return None
 
 
@@ -411,14 +437,14 @@ def _strategy(cfg: DictConfig):
     return DDPStrategy(timeout=timedelta(seconds=distributed.timeout_s(cfg)))
 
 
-def final_metrics(cfg: DictConfig, trainer: L.Trainer, model: L.LightningModule) -> dict:
+def final_metrics(cfg: DictConfig, trainer: L.Trainer, model: "Backbone") -> dict:
     """metrics.json: the last validation losses, the training KL of the last epoch, checkpoints.
 
     Called on every rank: the validation losses are already means over the ranks (they are
     logged with sync_dist); the training KL is averaged over them here.
     """
     logged = {k: float(v) for k, v in trainer.callback_metrics.items()}
-    metrics = {k: v for k, v in logged.items() if k.startswith("val/")}
+    metrics: dict[str, Any] = {k: v for k, v in logged.items() if k.startswith("val/")}
     kl = logged.get("train/kl_epoch", logged.get("train/kl_step"))
     if kl is not None and trainer.world_size > 1:
         kl = float(trainer.strategy.reduce(torch.tensor(kl, device=trainer.strategy.root_device), reduce_op="mean"))
@@ -430,7 +456,7 @@ def final_metrics(cfg: DictConfig, trainer: L.Trainer, model: L.LightningModule)
         noise_weight_norms=model.noise_weight_norms(),
     )
     best = trainer.checkpoint_callback
-    if best is not None:
+    if isinstance(best, ModelCheckpoint):
         metrics.update(
             best_checkpoint=best.best_model_path or None,
             best_score=float(best.best_model_score) if best.best_model_score is not None else None,
@@ -450,10 +476,14 @@ def train(cfg: DictConfig) -> tuple[dict, dict]:
         run_dir = Path(cfg.resume).resolve()
         checkpoint = run_dir / LAST_CHECKPOINT
         if not checkpoint.is_file():
-            raise FileNotFoundError(f"resume: {checkpoint} not found; " + (
-                "the run stopped before its first epoch ended: start it again with overwrite=true"
-                if (run_dir / CONFIG_FILE).is_file() else
-                f"{run_dir} is not a training run directory (it has no {CONFIG_FILE})"))  # fmt: skip
+            raise FileNotFoundError(
+                f"resume: {checkpoint} not found; "
+                + (
+                    "the run stopped before its first epoch ended: start it again with overwrite=true"
+                    if (run_dir / CONFIG_FILE).is_file()
+                    else f"{run_dir} is not a training run directory (it has no {CONFIG_FILE})"
+                )
+            )
         overrides = _resume_overrides()
         cfg = load_run_config(run_dir, overrides)
         step = _checkpoint_step(checkpoint)
@@ -487,9 +517,10 @@ def _fit(cfg: DictConfig, run_dir: Path, checkpoint: Path | None, overrides: lis
         _write_config(run_dir / CONFIG_FILE, cfg)
 
     # Plain containers, so that checkpoints (which keep the hyper-parameters) load weights-only.
-    datamodule: L.LightningDataModule = hydra.utils.instantiate(cfg.data, _convert_="all")
+    datamodule: MotionDataModule = hydra.utils.instantiate(cfg.data, _convert_="all")
     datamodule.setup("fit")  # the model holds the rotations that are constant in its training data
-    model: L.LightningModule = hydra.utils.instantiate(
+    assert datamodule.constants is not None, "setup() finds the constant rotations"
+    model: Backbone = hydra.utils.instantiate(
         cfg.model, conditioning=cfg.conditioning, constants=datamodule.constants.to_dict(), _recursive_=False
     )
     callbacks = _instantiate_all(cfg.get("callbacks"))
