@@ -179,3 +179,18 @@ def test_a_run_saved_before_the_modules_moved_still_resumes_with_its_callbacks_a
         get_class(target)  # each names a class that exists
         assert not any(target.startswith(old) for old in MOVED_TARGETS)
     assert cfg.logger.csv.save_dir == str(run.resolve())
+
+
+def test_the_pre_commit_hooks_are_local_and_run_what_make_lint_runs():
+    """.pre-commit-config.yaml fetches nothing and checks what CI's `make lint` checks."""
+    import yaml
+
+    config = yaml.safe_load((ROOT / ".pre-commit-config.yaml").read_text())
+    assert [repo["repo"] for repo in config["repos"]] == ["local"]
+    hooks = [hook["entry"].removeprefix(".venv/bin/python -m ").split() for hook in config["repos"][0]["hooks"]]
+    makefile = (ROOT / "Makefile").read_text().split("\nlint:", 1)[1].split("\n\n", 1)[0]
+    linted = [line.strip().removeprefix("$(PY) -m ").split() for line in makefile.splitlines()[1:]]
+    assert [tool[:3] for tool in hooks] == [[w for w in tool if w != "$(LINT_PATHS)"][:3] for tool in linted], (
+        hooks,
+        linted,
+    )
