@@ -44,6 +44,8 @@ ENV = {
     "WANDB_MODE": "disabled",
     "OMP_NUM_THREADS": "1",
     "PYTHONPATH": os.pathsep.join(filter(None, [str(HERE), os.environ.get("PYTHONPATH")])),
+    # The commands run in temporary folders; the reports read the methods from the checkout's conf/.
+    "STOCHMOTION_ROOT": str(ROOT),
 }
 
 
