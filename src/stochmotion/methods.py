@@ -19,7 +19,7 @@ A file added to or changed in conf/ counts from the next call, with no reinstall
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -120,34 +120,38 @@ def _read(conf: Path, files: list[tuple[str, Path]]) -> dict[str, Method]:
     return {m.name: m for m in sorted(found, key=lambda m: (m.order, m.name))}
 
 
-def _names(methods: Iterable[Method]) -> tuple[str, ...]:
-    return tuple(m.name for m in methods)
+def _select(conf: Path | None, keep: Callable[[Method], bool]) -> tuple[str, ...]:
+    """The names of the registry's methods that `keep` accepts, in report order."""
+    return tuple(m.name for m in registry(conf).values() if keep(m))
 
 
 def rows_of(output: str, conf: Path | None = None) -> tuple[str, ...]:
     """The methods with a computed row in table `output`, in order."""
-    return _names(m for m in registry(conf).values() if output in m.rows)
+    return _select(conf, lambda m: output in m.rows)
 
 
 def references_of(output: str, conf: Path | None = None) -> tuple[str, ...]:
-    return _names(m for m in registry(conf).values() if output in m.references)
+    return _select(conf, lambda m: output in m.references)
 
 
 def drawn_in(figure: str, conf: Path | None = None) -> tuple[str, ...]:
     """The methods that figure `figure` draws, in order."""
-    return _names(m for m in registry(conf).values() if figure in m.figures)
+    return _select(conf, lambda m: figure in m.figures)
+
+
+def _of_kind(kind: str, outputs: Iterable[str] | None, conf: Path | None) -> tuple[str, ...]:
+    shown = None if outputs is None else tuple(outputs)
+    return _select(conf, lambda m: m.kind == kind and (shown is None or m.in_any(shown)))
 
 
 def schemes(outputs: Iterable[str] | None = None, conf: Path | None = None) -> tuple[str, ...]:
     """Trained schemes shown in any of `outputs` (every scheme of conf/conditioning when None)."""
-    outputs = None if outputs is None else tuple(outputs)
-    return _names(m for m in registry(conf).values() if m.kind == SCHEME and (outputs is None or m.in_any(outputs)))
+    return _of_kind(SCHEME, outputs, conf)
 
 
 def baselines(outputs: Iterable[str] | None = None, conf: Path | None = None) -> tuple[str, ...]:
     """Untrained baselines shown in any of `outputs` (every one of conf/baseline when None)."""
-    outputs = None if outputs is None else tuple(outputs)
-    return _names(m for m in registry(conf).values() if m.kind == BASELINE and (outputs is None or m.in_any(outputs)))
+    return _of_kind(BASELINE, outputs, conf)
 
 
 def label(name: str) -> str:

@@ -33,6 +33,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from stochmotion import methods
+from stochmotion.methods import label
 from stochmotion.skeleton import skeleton_for
 
 VIEW_DEGREES = 35.0  # rotation about the vertical axis: a three-quarter view
@@ -41,10 +42,6 @@ NO_CURVES = (
     "no run has a curves.csv (train with 'callbacks=[default,training_curves]' "
     "or run python -m stochmotion.evaluation.curves RUN)"
 )
-
-
-def label(method: str) -> str:
-    return methods.label(method)
 
 
 def save(fig: Figure, path: Path, dpi: int = 110) -> Path:

@@ -62,10 +62,6 @@ OUTPUT_FILES = (
 )
 
 
-def method_label(method: str) -> str:
-    return methods.label(method)
-
-
 # ------------------------------------------------------------------------------ cells
 
 
@@ -323,7 +319,7 @@ def literature_notes(spec: TableSpec, literature: Sequence[dict]) -> list[str]:
 def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> list[Row]:
     rows = []
     for method in (*spec.rows, *spec.references):
-        label = method_label(method) + (" (reference)" if method in spec.references else "")
+        label = methods.label(method) + (" (reference)" if method in spec.references else "")
         row = Row(method, label, "computed", {})
         for group in spec.groups:
             usable, problems = select(results, method, group.dataset, setting)
@@ -659,7 +655,7 @@ def draw_figures(
         path, missing, drawn = plot(curves, out / name)
         paths.append(path)
         if drawn:
-            problems.append(f"{name.split('_')[0]} draws {', '.join(method_label(m) for m in drawn)}")
+            problems.append(f"{name.split('_')[0]} draws {', '.join(methods.label(m) for m in drawn)}")
         problems += missing
     if chosen is not None:
         problems.insert(0, f"fig4 and samples.gif show `{shown(chosen.path)}` ({chosen.method} on {chosen.dataset})")
