@@ -39,8 +39,10 @@ $(STAMP): pyproject.toml
 train: $(STAMP)
 	$(PY) train.py $(ARGS)
 
+# One pytest-xdist worker per core (TEST_JOBS=0: one process); the compiled-path tests share one.
+TEST_JOBS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q $(ARGS)
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup $(ARGS)
 
 data: $(STAMP)
 	$(PY) -m stochmotion.data prepare --dataset $(DATASET) --source $(SOURCE) --cache-dir $(CACHE)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
+import subprocess
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -12,6 +14,43 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("WANDB_MODE", "disabled")
+if "PYTEST_XDIST_WORKER" in os.environ:  # `make test` runs one worker per core: one thread each, for
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # the worker and the train.py processes it starts
+
+# The tests of the compiled path (marked `compiled(stage)`) run first, in one worker (one xdist
+# group), in the order of their stage: the graphs of a stage are in the inductor cache for the
+# next, whose sizes are chosen to match (tests/model/test_compiled.py). They run on one thread,
+# as the DDP ranks do: inductor's C++ kernels, and so its cache, depend on the thread count.
+COMPILED = "compiled"
+
+
+def pytest_collection_modifyitems(config, items):
+    def stage(item) -> int:
+        marker = item.get_closest_marker(COMPILED)
+        return marker.args[0] if marker else -1
+
+    compiled = sorted((item for item in items if stage(item) >= 0), key=stage)
+    for item in compiled:
+        item.add_marker(pytest.mark.xdist_group(COMPILED))
+    others = [item for item in items if stage(item) < 0]
+    for item in others:  # the tests sharing a module-scoped fixture of their file: one worker builds it
+        module = item.getparent(pytest.Module)
+        if module is not None and shares_a_fixture_of(module, item):
+            item.add_marker(pytest.mark.xdist_group(module.nodeid))
+    items[:] = compiled + others
+
+
+def shares_a_fixture_of(module: pytest.Module, item: pytest.Item) -> bool:
+    """Whether `item` uses a fixture defined in `module` with a scope wider than one test."""
+    definitions = getattr(item, "_fixtureinfo", None)
+    if definitions is None:
+        return False
+    return any(
+        fixture.scope != "function" and fixture.baseid == module.nodeid
+        for name in definitions.names_closure
+        for fixture in definitions.name2fixturedefs.get(name, ())
+    )
+
 
 # The overrides of a tiny train.py run on the synthetic data (two epochs of two steps).
 TINY_TRAIN = (
@@ -30,6 +69,7 @@ TINY_TRAIN = (
     "callbacks.periodic_checkpoint.every_n_train_steps=2",
 )
 
+CHECKOUT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("STOCHMOTION_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
 
 
@@ -71,6 +111,27 @@ def write_release(root: Path, files: Mapping[str, np.ndarray | str | bytes], as_
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(content(value))
     return root
+
+
+def copy_checkout(target: Path) -> Path:
+    """The working tree (what git tracks or would track), symbolic links kept as links."""
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=CHECKOUT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split("\n")
+    for name in filter(None, listed):
+        source, destination = CHECKOUT / name, target / name
+        if not (source.exists() or source.is_symlink()):
+            continue  # deleted in the working tree
+        destination.parent.mkdir(parents=True, exist_ok=True)
+        if source.is_symlink():
+            destination.symlink_to(os.readlink(source))
+        else:
+            shutil.copy2(source, destination)
+    return target
 
 
 _FORMATTED: dict[bytes, bytes] = {}

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import copy_checkout
 
 import stochmotion
 import stochmotion.baselines
@@ -51,30 +52,9 @@ def test_the_checkout_is_found_in_the_working_directory_or_stochmotion_root(tmp_
     assert project_root() == ROOT
 
 
-def _copy_checkout(target: Path) -> Path:
-    """The working tree (what git tracks or would track), symbolic links kept as links."""
-    listed = subprocess.run(
-        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.split("\n")
-    for name in filter(None, listed):
-        source, destination = ROOT / name, target / name
-        if not (source.exists() or source.is_symlink()):
-            continue  # deleted in the working tree
-        destination.parent.mkdir(parents=True, exist_ok=True)
-        if source.is_symlink():
-            destination.symlink_to(os.readlink(source))
-        else:
-            shutil.copy2(source, destination)
-    return target
-
-
 @pytest.mark.slow
 def test_a_non_editable_install_trains_evaluates_and_reports_from_a_checkout(tmp_path):
-    checkout = _copy_checkout(tmp_path / "checkout")
+    checkout = copy_checkout(tmp_path / "checkout")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     bin_python = str(venv / "bin" / "python")

@@ -10,7 +10,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from conftest import small_h36m_files, write_release
+from conftest import copy_checkout, small_h36m_files, write_release
 
 from stochmotion import methods
 from stochmotion.reports import figures, reproduce
@@ -117,68 +117,75 @@ SMOKE = (
 
 
 def test_a_scheme_added_as_two_files_trains_and_joins_sweeps_tables_and_figures(tmp_path):
-    """One Python file in baselines/ and one YAML in conf/conditioning/: no reinstall, no other edit."""
+    """One Python file in baselines/ and one YAML in conf/conditioning/: no reinstall, no other edit.
+
+    The two files go into a copy of the checkout, whose package the commands import
+    (PYTHONPATH), so that the tests running beside this one never see the new scheme.
+    """
+    checkout = copy_checkout(tmp_path / "checkout")
     name = f"scaled_{uuid.uuid4().hex[:8]}"
-    module, config = ROOT / "baselines" / f"{name}.py", CONF / "conditioning" / f"{name}.yaml"
     label = f"Scaled noise {name[-8:]}"
-    env = {**os.environ, "WANDB_MODE": "disabled", "PYTHONWARNINGS": "ignore"}
+    env = {
+        **os.environ,
+        "WANDB_MODE": "disabled",
+        "PYTHONWARNINGS": "ignore",
+        "PYTHONPATH": str(checkout / "src"),
+        "STOCHMOTION_ROOT": str(checkout),
+    }
 
     def run(*command: str) -> subprocess.CompletedProcess:
         return subprocess.run(
-            [sys.executable, *command], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+            [sys.executable, *command], cwd=checkout, env=env, capture_output=True, text=True, timeout=600
         )
 
-    try:
-        module.write_text(SCHEME)
-        config.write_text(
-            f"_target_: stochmotion.baselines.{name}.ScaledNoise\nreport:\n  label: {label}\n"
-            f'  colour: "#8c564b"\n  order: 50\n  rows: [table1]\n  figures: [fig5, fig6]\n'
-        )
-        # Table 1 has Human3.6M and CMU columns: a small Human3.6M release (tests/conftest.py).
-        release = write_release(tmp_path / "h36m", small_h36m_files(), as_zip=True, prefix="h3.6m/dataset/")
-        run_dir = tmp_path / "runs" / "h36m_run"
-        trained = run(
-            "train.py",
-            f"conditioning={name}",
-            "data=h36m",
-            f"data.source={release}",
-            "data.val_subjects=[11]",
-            *SMOKE,
-            f"hydra.run.dir={run_dir}",
-            f"paths.cache_dir={tmp_path / 'cache'}",
-        )
-        assert trained.returncode == 0, trained.stderr[-3000:]
-        assert (run_dir / "curves.csv").is_file() and (run_dir / "checkpoints" / "last.ckpt").is_file()
-        evaluated = run(
-            "evaluate.py",
-            f"run_dir={run_dir}",
-            "k=3",
-            "n_conditions=4",
-            "euler_k=3",
-            "inception=false",
-            "quality=false",
-            f"paths.cache_dir={tmp_path / 'cache'}",
-        )
-        assert evaluated.returncode == 0, evaluated.stderr[-3000:]
+    (checkout / "baselines" / f"{name}.py").write_text(SCHEME)
+    (checkout / "conf" / "conditioning" / f"{name}.yaml").write_text(
+        f"_target_: stochmotion.baselines.{name}.ScaledNoise\nreport:\n  label: {label}\n"
+        f'  colour: "#8c564b"\n  order: 50\n  rows: [table1]\n  figures: [fig5, fig6]\n'
+    )
+    where = run("-c", f"import stochmotion.baselines.{name} as m; print(m.__file__)")
+    assert where.stdout.strip() == str(checkout / "src" / "stochmotion" / "baselines" / f"{name}.py"), where.stderr
+    # Table 1 has Human3.6M and CMU columns: a small Human3.6M release (tests/conftest.py).
+    release = write_release(tmp_path / "h36m", small_h36m_files(), as_zip=True, prefix="h3.6m/dataset/")
+    run_dir = tmp_path / "runs" / "h36m_run"
+    trained = run(
+        "train.py",
+        f"conditioning={name}",
+        "data=h36m",
+        f"data.source={release}",
+        "data.val_subjects=[11]",
+        *SMOKE,
+        f"hydra.run.dir={run_dir}",
+        f"paths.cache_dir={tmp_path / 'cache'}",
+    )
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    assert (run_dir / "curves.csv").is_file() and (run_dir / "checkpoints" / "last.ckpt").is_file()
+    evaluated = run(
+        "evaluate.py",
+        f"run_dir={run_dir}",
+        "k=3",
+        "n_conditions=4",
+        "euler_k=3",
+        "inception=false",
+        "quality=false",
+        f"paths.cache_dir={tmp_path / 'cache'}",
+    )
+    assert evaluated.returncode == 0, evaluated.stderr[-3000:]
 
-        listed = run("-m", "stochmotion.reports.sweeps", "table1", "--scale", "smoke", "--dry-run")
-        assert listed.returncode == 0, listed.stderr[-3000:]
-        axis = listed.stdout.splitlines()[0]
-        assert f"x conditioning yan,walker,barsoum,mixmatch,{name} x" in axis, axis
-        dry_figures = run("-m", "stochmotion.reports.sweeps", "fig56", "--scale", "smoke", "--dry-run")
-        assert f",{name} x" in dry_figures.stdout.splitlines()[0]
+    listed = run("-m", "stochmotion.reports.sweeps", "table1", "--scale", "smoke", "--dry-run")
+    assert listed.returncode == 0, listed.stderr[-3000:]
+    axis = listed.stdout.splitlines()[0]
+    assert f"x conditioning yan,walker,barsoum,mixmatch,{name} x" in axis, axis
+    dry_figures = run("-m", "stochmotion.reports.sweeps", "fig56", "--scale", "smoke", "--dry-run")
+    assert f",{name} x" in dry_figures.stdout.splitlines()[0]
 
-        out = tmp_path / "report"
-        reported = run("-m", "stochmotion.reports", "--runs", str(tmp_path / "runs"), "--out", str(out))
-        assert reported.returncode == 0, reported.stderr[-3000:]
-        table1 = (out / "table1.md").read_text()
-        row = next(line for line in table1.splitlines() if line.startswith(f"| {label} "))
-        diversity = row.split("|")[2].strip()  # Human3.6M's first column; the other schemes' rows stay empty
-        assert float(diversity.split()[0].replace("±", "")) >= 0, row
-        index = (out / "index.md").read_text()
-        assert f"fig5 draws {label}" in index and f"fig6 draws {label}" in index, index
-        assert label not in (out / "table2.md").read_text()  # not named in its report.rows
-    finally:
-        module.unlink(missing_ok=True)
-        config.unlink(missing_ok=True)
-    assert name not in methods.schemes()
+    out = tmp_path / "report"
+    reported = run("-m", "stochmotion.reports", "--runs", str(tmp_path / "runs"), "--out", str(out))
+    assert reported.returncode == 0, reported.stderr[-3000:]
+    table1 = (out / "table1.md").read_text()
+    row = next(line for line in table1.splitlines() if line.startswith(f"| {label} "))
+    diversity = row.split("|")[2].strip()  # Human3.6M's first column; the other schemes' rows stay empty
+    assert float(diversity.split()[0].replace("±", "")) >= 0, row
+    index = (out / "index.md").read_text()
+    assert f"fig5 draws {label}" in index and f"fig6 draws {label}" in index, index
+    assert label not in (out / "table2.md").read_text()  # not named in its report.rows

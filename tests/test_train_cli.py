@@ -138,9 +138,15 @@ def test_resume_restores_every_schedule_and_continues_in_place(tmp_path):
         train(OmegaConf.create({"resume": str(tmp_path)}))
 
 
+@pytest.mark.compiled(1)
+@pytest.mark.usefixtures("one_thread")
 def test_the_compiled_path_resumes_and_matches_eager(tmp_path):
-    """model.compile=true, interrupted and resumed, ends where the eager run ends (one compiled chunk of 10 steps)."""
-    options = ("conditioning=walker", "data.n_predicted=10", "trainer.max_time=null")  # the compile may take minutes
+    """model.compile=true, interrupted and resumed, ends where the eager run ends.
+
+    Walker et al. at the sizes of tests/model/test_compiled.py (13 frames: one compiled chunk of
+    10 steps and 3 eager ones), whose training graphs are then in the cache.
+    """
+    options = ("conditioning=walker", "data.n_predicted=13", "trainer.max_time=null")  # a compile may take minutes
     eager, _ = train(compose_train(tmp_path / "eager", *options, "model.compile=false"))
     interrupted = tmp_path / "compiled"
     train(compose_train(interrupted, *options, "model.compile=true", "trainer.max_epochs=1"))

@@ -205,7 +205,9 @@ class Backbone(L.LightningModule):
             coins = h_z.new_zeros(steps, n, 1, dtype=torch.bool)  # same graph, no draw
         noise = self.conditioning.step_noise(steps, n, h_z)  # (T, N, D) or None
         targets = future.flatten(2) if future is not None else None  # (N, T, P)
-        x, h = last_pose.flatten(1), h_z  # (N, P), (N, L)
+        # Contiguous inputs: a compiled graph is specialised on its inputs' strides, and these
+        # would otherwise carry the window's length (t + T) into it.
+        x, h = last_pose.flatten(1).contiguous(), h_z  # (N, P), (N, L)
         kl = h_z.new_zeros(n)
         poses = []
         for start in range(0, steps, DECODE_CHUNK):
@@ -214,7 +216,7 @@ class Backbone(L.LightningModule):
             x, h, chunk, chunk_kl = run(
                 x,
                 h,
-                None if targets is None else targets[:, start:stop],
+                None if targets is None else targets[:, start:stop].contiguous(),
                 None if coins is None else coins[start:stop],
                 None if noise is None else noise[start:stop],
                 stop - start,
@@ -276,7 +278,10 @@ class Backbone(L.LightningModule):
             # all of one code object: a process that trains, validates and samples several models
             # (the benchmark, training curves) needs more than dynamo's default of 8.
             torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
-            compiled[name] = torch.compile(method, fullgraph=True, mode=getattr(self, "compile_mode", None))
+            # dynamic=False: a new size (validation's batch after training's, the K futures of
+            # sampling) gets a static graph of its own, never a slower dynamic-shape graph.
+            mode = getattr(self, "compile_mode", None)
+            compiled[name] = torch.compile(method, fullgraph=True, dynamic=False, mode=mode)
         return compiled[name]
 
     def __getstate__(self) -> dict:

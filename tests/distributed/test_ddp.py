@@ -314,6 +314,53 @@ def test_a_ddp_run_stopped_and_resumed_ends_as_the_uninterrupted_one(torchrun_ru
     assert len(list((run_dir / "resumed").iterdir())) == 1  # both ranks agreed on one record of the resumption
 
 
+# Per rank, the sizes of tests/model/test_compiled.py and tests/test_train_cli.py: Walker et al.,
+# 13 frames, 16 training windows and 8 validation windows (one per synthetic sequence).
+COMPILED_SIZES = (
+    "conditioning=walker",
+    "data.n_predicted=13",
+    f"data.batch_size={2 * BATCH}",
+    f"data.windows_per_epoch={2 * BATCH * STEPS_PER_EPOCH}",
+    "data.synthetic.n_val=16",
+    "trainer.deterministic=false",  # as in those tests: the inductor cache keys on the deterministic mode
+)
+
+
+@pytest.mark.compiled(2)
+def test_the_compiled_path_on_two_ranks_resumes_and_ends_where_eager_ranks_end(tmp_path):
+    """model.compile=true under torchrun, stopped after one epoch and resumed, against an eager twin.
+
+    Each rank compiles its own graphs; the earlier stages of the compiled tests left them in
+    the inductor cache, so the ranks load them instead of compiling.
+    """
+    eager_dir, compiled_dir = tmp_path / "eager", tmp_path / "compiled"
+    eager = run(torchrun(*TINY, *DDP, *COMPILED_SIZES, f"hydra.run.dir={eager_dir}"), cwd=tmp_path)
+    assert eager.returncode == 0, eager.stderr[-3000:]
+    first = run(
+        torchrun(
+            *TINY,
+            *DDP,
+            *COMPILED_SIZES,
+            "model.compile=true",
+            "trainer.max_epochs=1",
+            *probe(tmp_path / "probe"),
+            f"hydra.run.dir={compiled_dir}",
+        ),
+        cwd=tmp_path,
+    )
+    assert first.returncode == 0, first.stderr[-3000:]
+    second = run(torchrun(f"resume={compiled_dir}", "trainer.max_epochs=2"), cwd=tmp_path)
+    assert second.returncode == 0, second.stderr[-3000:]
+    for rank in (0, 1):
+        steps = [r for r in records(tmp_path / "probe", rank) if "step" in r]
+        assert [r["step"] for r in steps] == list(range(2 * STEPS_PER_EPOCH))  # both epochs, on both ranks
+        assert all(r["batch_size"] == BATCH and "decode_steps" in r["compiled"] for r in steps), steps
+    resumed, straight = metrics(compiled_dir), metrics(eager_dir)
+    assert resumed["global_step"] == straight["global_step"] == 2 * STEPS_PER_EPOCH
+    for key in ("val/elbo", "kl_train_final"):
+        assert resumed[key] == pytest.approx(straight[key], rel=1e-4), key
+
+
 @pytest.mark.parametrize("rank", [0, 1])
 def test_a_task_whose_peer_never_starts_fails_after_the_start_up_timeout(tmp_path, rank):
     env = slurm_env(rank, "4243", free_port())

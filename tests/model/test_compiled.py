@@ -3,7 +3,9 @@
 The compiled decoder steps, losses and forward kinematics must give eager's results up to
 floating-point reassociation, and take exactly eager's random draws: teacher-forcing coins,
 per-step noise and index sets are all drawn outside the compiled graphs. Each test compiles
-graphs of a few decoder steps (about a minute on 2 cores with a cold inductor cache).
+graphs of a few decoder steps (about a minute on 2 cores with a cold inductor cache); the
+later stages (`compiled(1)`, `compiled(2)`: tests/test_train_cli.py, tests/distributed) train
+at these sizes and find most of their graphs in the cache.
 """
 
 import pytest
@@ -12,8 +14,8 @@ import torch
 from stochmotion.geometry import quat_normalize
 from stochmotion.model import DECODE_CHUNK, Backbone
 
-B, t, J, H = 16, 4, 32, 16  # the sizes of tests/test_train_cli.py TINY, whose compiled chunk graphs these share
-T = DECODE_CHUNK + 3  # one compiled chunk and an eager remainder
+B, t, J, H = 16, 4, 32, 16  # the per-process batch and hidden size of the later stages
+T = DECODE_CHUNK + 3  # one compiled chunk and an eager remainder; the later stages predict T frames too
 SCHEMES = {
     "mixmatch": "stochmotion.mixmatch.MixAndMatch",
     "walker": "stochmotion.baselines.walker.PoseConditionedNoise",
@@ -39,7 +41,7 @@ def make(name: str, compiled: bool) -> Backbone:
 def batches(n: int) -> list[dict]:
     generator = torch.Generator().manual_seed(1)
     windows = quat_normalize(torch.randn(n, B, t + T, J, 4, generator=generator))
-    return [{"observed": w[:, :t], "future": w[:, t:]} for w in windows]
+    return [{"observed": w[:, :t].contiguous(), "future": w[:, t:].contiguous()} for w in windows]  # as collated
 
 
 def train(model: Backbone, data: list[dict], p_tf: float) -> tuple[list[float], torch.Tensor]:
@@ -65,6 +67,8 @@ def relative(a, b) -> float:
     return float((a - b).abs().max() / b.abs().max())
 
 
+@pytest.mark.compiled(0)
+@pytest.mark.usefixtures("one_thread")
 @pytest.mark.parametrize("name", SCHEMES)
 def test_compiled_training_gives_eager_losses_with_the_same_draws(name):
     data = batches(12)
@@ -77,6 +81,8 @@ def test_compiled_training_gives_eager_losses_with_the_same_draws(name):
     assert compiled_losses[-1] != compiled_losses[0]  # the model did train
 
 
+@pytest.mark.compiled(0)
+@pytest.mark.usefixtures("one_thread")
 def test_compiled_sampling_gives_eager_samples():
     observed = batches(1)[0]["observed"]
     eager, compiled = make("walker", compiled=False), make("walker", compiled=True)
