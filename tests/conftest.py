@@ -70,7 +70,7 @@ TINY_TRAIN = (
 )
 
 CHECKOUT = Path(__file__).resolve().parents[1]
-SHARED_DATA = Path(os.environ.get("STOCHMOTION_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
+SHARED_DATA = Path(os.environ.get("STOCHMOTION_DATA", CHECKOUT / ".." / "shared" / "data"))
 
 
 def real_archive(name: str) -> Path:
