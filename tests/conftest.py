@@ -165,24 +165,26 @@ def small_h36m(tmp_path) -> Path:
 
 
 @pytest.fixture
-def release_module(small_h36m, tmp_path):
-    """A data module on the small release (S5 its test subject), set up; windows of 16 + 30 frames."""
+def build_release_module(small_h36m, tmp_path):
+    """A function: a data module on the small release (S5 its test subject) with `options`, set up."""
     import warnings
 
     from stochmotion.data.datamodule import MotionDataModule
 
-    module = MotionDataModule(
-        dataset="h36m",
-        source=str(small_h36m),
-        cache_dir=str(tmp_path / "cache"),
-        n_observed=16,
-        n_predicted=30,
-        val_fraction=0.3,
-    )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        module.setup("fit")
-    return module
+    def build(**options):
+        module = MotionDataModule(dataset="h36m", source=str(small_h36m), cache_dir=str(tmp_path / "cache"), **options)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            module.setup("fit")
+        return module
+
+    return build
+
+
+@pytest.fixture
+def release_module(build_release_module):
+    """A data module on the small release, set up; windows of 16 + 30 frames."""
+    return build_release_module(n_observed=16, n_predicted=30, val_fraction=0.3)
 
 
 @pytest.fixture

@@ -94,7 +94,8 @@ def registry(conf: Path | None = None) -> dict[str, Method]:
     """
     conf = conf_dir() if conf is None else conf
     files = [(kind, path) for kind in (SCHEME, BASELINE) for path in sorted((conf / kind).glob("*.yaml"))]
-    key = (str(conf), tuple((str(path), path.stat().st_mtime_ns, path.stat().st_size) for _, path in files))
+    stats = [path.stat() for _, path in files]
+    key = (str(conf), tuple((str(path), s.st_mtime_ns, s.st_size) for (_, path), s in zip(files, stats)))
     if key not in _READ:
         _READ.clear()
         _READ[key] = _read(conf, files)

@@ -59,29 +59,11 @@ def test_training_windows_are_random_per_epoch_and_reproducible():
     assert all(torch.equal(x, y) for x, y in zip(val, (b["sequence"] for b in first.val_dataloader())))
 
 
-@pytest.fixture
-def release_module(small_h36m, tmp_path):
-    def build(**kwargs) -> MotionDataModule:
-        module = MotionDataModule(
-            dataset="h36m",
-            source=str(small_h36m),
-            cache_dir=str(tmp_path / "cache"),
-            batch_size=8,
-            windows_per_epoch=32,
-            n_observed=10,
-            n_predicted=20,
-            **kwargs,
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            module.setup("fit")
-        return module
-
-    return build
+SMALL_RELEASE = {"batch_size": 8, "windows_per_epoch": 32, "n_observed": 10, "n_predicted": 20}
 
 
-def test_validation_tail_never_overlaps_training_frames(release_module):
-    module = release_module(val_fraction=0.2)
+def test_validation_tail_never_overlaps_training_frames(build_release_module):
+    module = build_release_module(**SMALL_RELEASE, val_fraction=0.2)
     release = module.release
     train = {s.key: s for s in module.train_set.sequences}
     val = {s.key: s for s in module.val_set.sequences}
@@ -92,8 +74,8 @@ def test_validation_tail_never_overlaps_training_frames(release_module):
     torch.testing.assert_close(val["S1/walking_1@tail"].quat, quat[split:])
 
 
-def test_validation_subjects_and_odd_frame_augmentation(release_module):
-    module = release_module(val_subjects=[11], odd_frame_augmentation=True)
+def test_validation_subjects_and_odd_frame_augmentation(build_release_module):
+    module = build_release_module(**SMALL_RELEASE, val_subjects=[11], odd_frame_augmentation=True)
     train_keys = {s.key for s in module.train_set.sequences}
     assert {s.key.split("/")[0] for s in module.val_set.sequences} == {"S11"}
     assert not any(key.startswith(("S11/", "S5/")) for key in train_keys)
