@@ -22,6 +22,7 @@ if "PYTEST_XDIST_WORKER" in os.environ:  # `make test` runs one worker per core:
 # next, whose sizes are chosen to match (tests/model/test_compiled.py). They run on one thread,
 # as the DDP ranks do: inductor's C++ kernels, and so its cache, depend on the thread count.
 COMPILED = "compiled"
+COMPILED_FRAMES = 13  # frames predicted in every stage: one compiled chunk of 10 (DECODE_CHUNK), 3 eager steps
 
 
 def pytest_collection_modifyitems(config, items):

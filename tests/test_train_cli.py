@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import TINY_TRAIN
+from conftest import COMPILED_FRAMES, TINY_TRAIN
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
@@ -146,7 +146,7 @@ def test_the_compiled_path_resumes_and_matches_eager(tmp_path):
     Walker et al. at the sizes of tests/model/test_compiled.py (13 frames: one compiled chunk of
     10 steps and 3 eager ones), whose training graphs are then in the cache.
     """
-    options = ("conditioning=walker", "data.n_predicted=13", "trainer.max_time=null")  # a compile may take minutes
+    options = ("conditioning=walker", f"data.n_predicted={COMPILED_FRAMES}", "trainer.max_time=null")
     eager, _ = train(compose_train(tmp_path / "eager", *options, "model.compile=false"))
     interrupted = tmp_path / "compiled"
     train(compose_train(interrupted, *options, "model.compile=true", "trainer.max_epochs=1"))

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import COMPILED_FRAMES
 from hydra import compose, initialize_config_dir
 
 from stochmotion import methods
@@ -318,7 +319,7 @@ def test_a_ddp_run_stopped_and_resumed_ends_as_the_uninterrupted_one(torchrun_ru
 # 13 frames, 16 training windows and 8 validation windows (one per synthetic sequence).
 COMPILED_SIZES = (
     "conditioning=walker",
-    "data.n_predicted=13",
+    f"data.n_predicted={COMPILED_FRAMES}",
     f"data.batch_size={2 * BATCH}",
     f"data.windows_per_epoch={2 * BATCH * STEPS_PER_EPOCH}",
     "data.synthetic.n_val=16",

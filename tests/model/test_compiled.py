@@ -10,12 +10,14 @@ at these sizes and find most of their graphs in the cache.
 
 import pytest
 import torch
+from conftest import COMPILED_FRAMES
 
 from stochmotion.geometry import quat_normalize
 from stochmotion.model import DECODE_CHUNK, Backbone
 
 B, t, J, H = 16, 4, 32, 16  # the per-process batch and hidden size of the later stages
-T = DECODE_CHUNK + 3  # one compiled chunk and an eager remainder; the later stages predict T frames too
+T = COMPILED_FRAMES  # one compiled chunk and an eager remainder, as in the later stages
+assert DECODE_CHUNK < T < 2 * DECODE_CHUNK
 SCHEMES = {
     "mixmatch": "stochmotion.mixmatch.MixAndMatch",
     "walker": "stochmotion.baselines.walker.PoseConditionedNoise",
