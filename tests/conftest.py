@@ -22,7 +22,11 @@ if "PYTEST_XDIST_WORKER" in os.environ:  # `make test` runs one worker per core:
 # next, whose sizes are chosen to match (tests/model/test_compiled.py). They run on one thread,
 # as the DDP ranks do: inductor's C++ kernels, and so its cache, depend on the thread count.
 COMPILED = "compiled"
-COMPILED_FRAMES = 13  # frames predicted in every stage: one compiled chunk of 10 (DECODE_CHUNK), 3 eager steps
+# Every stage predicts 13 frames in compiled graphs of 3 decoder steps (model.decode_chunk): four
+# compiled chunks, each starting from the last one's state, and one eager step. Inductor's time
+# grows with a graph's steps; the default chunk (10) is for runs, not for tests.
+COMPILED_FRAMES = 13
+COMPILED_CHUNK = 3
 
 
 def pytest_collection_modifyitems(config, items):

@@ -5,20 +5,19 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import small_h36m_files, write_release
+from scripts import run_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def evaluate(*overrides: str) -> subprocess.CompletedProcess:
     """evaluate.py without the learned evaluators (tested on their own), for speed."""
-    command = [sys.executable, "evaluate.py", "inception=false", "quality=false", *overrides]
-    return subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    return run_script(["evaluate.py", "inception=false", "quality=false", *overrides], cwd=ROOT)
 
 
 def test_zero_velocity_metrics_land_in_the_run_dir_and_are_not_overwritten(small_h36m, tmp_path):
@@ -68,14 +67,13 @@ def deterministic_run(tmp_path_factory) -> Path:
     """A smoke-scale training run of the deterministic GRU (`conditioning=none`)."""
     run = tmp_path_factory.mktemp("runs") / "none"
     command = [
-        sys.executable,
         "train.py",
         "experiment=smoke",
         "conditioning=none",
         f"hydra.run.dir={run}",
         "trainer.enable_progress_bar=false",
     ]
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    result = run_script(command, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-2000:]
     return run
 

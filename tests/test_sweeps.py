@@ -20,6 +20,7 @@ from conftest import small_h36m_files, write_release
 from hydra import compose, initialize_config_dir
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from scripts import run_script
 
 from stochmotion.reports import reproduce
 from stochmotion.reports.sweeps import (
@@ -134,7 +135,8 @@ def test_a_multirun_sweeps_seeds_into_named_run_directories(release, tmp_path):
             f"paths.cache_dir={tmp_path / 'cache'}",
         ],
     )
-    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert command[0] == sys.executable
+    done = run_script(command[1:], cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
     runs = training_runs(sweep_dir)
     assert [r.name for r in runs] == ["h36m_mixmatch_seed0", "h36m_mixmatch_seed1"]
@@ -163,9 +165,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
         "--eval-arg",
         f"data.cache_dir={tmp_path / 'cache'}",
     ]
-    done = subprocess.run(
-        [sys.executable, "-m", "stochmotion.reports.reproduce", *args], cwd=ROOT, capture_output=True, text=True
-    )
+    done = run_script(["-m", "stochmotion.reports.reproduce", *args], cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
     run = reproduce.run_dir(tmp_path / "runs", "h36m", "none", 0)
     assert (run / "eval" / "metrics.json").is_file()

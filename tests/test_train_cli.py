@@ -8,15 +8,14 @@ reach the network (WANDB_MODE=disabled).
 import csv
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import COMPILED_FRAMES, TINY_TRAIN
+from conftest import COMPILED_CHUNK, COMPILED_FRAMES, TINY_TRAIN
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
+from scripts import run_script
 
 from stochmotion import methods
 from stochmotion.model import Backbone
@@ -143,10 +142,15 @@ def test_resume_restores_every_schedule_and_continues_in_place(tmp_path):
 def test_the_compiled_path_resumes_and_matches_eager(tmp_path):
     """model.compile=true, interrupted and resumed, ends where the eager run ends.
 
-    Walker et al. at the sizes of tests/model/test_compiled.py (13 frames: one compiled chunk of
-    10 steps and 3 eager ones), whose training graphs are then in the cache.
+    Walker et al. at the sizes of tests/model/test_compiled.py (13 frames: four compiled chunks
+    of 3 steps and one eager step), whose training graphs are then in the cache.
     """
-    options = ("conditioning=walker", f"data.n_predicted={COMPILED_FRAMES}", "trainer.max_time=null")
+    options = (
+        "conditioning=walker",
+        f"data.n_predicted={COMPILED_FRAMES}",
+        f"model.decode_chunk={COMPILED_CHUNK}",
+        "trainer.max_time=null",
+    )
     eager, _ = train(compose_train(tmp_path / "eager", *options, "model.compile=false"))
     interrupted = tmp_path / "compiled"
     train(compose_train(interrupted, *options, "model.compile=true", "trainer.max_epochs=1"))
@@ -239,27 +243,18 @@ def test_configs_for_experiments_loggers_trainers_and_launchers(tmp_path):
 
 def test_train_py_runs_and_resumes_from_the_command_line(tmp_path):
     run_dir = tmp_path / "cli"
-    command = [sys.executable, str(ROOT / "train.py")]
+    command = [str(ROOT / "train.py")]
     env = {**os.environ, "WANDB_MODE": "disabled"}
-    first = subprocess.run(
+    first = run_script(
         [*command, *TINY, "trainer.max_epochs=1", "conditioning=walker", f"hydra.run.dir={run_dir}"],
         cwd=tmp_path,
         env=env,
-        capture_output=True,
-        text=True,
         timeout=120,
     )
     assert first.returncode == 0, first.stderr[-3000:]
     assert json.loads((run_dir / "metrics.json").read_text())["global_step"] == 2
     assert load_run_config(run_dir).conditioning._target_.endswith("PoseConditionedNoise")
-    second = subprocess.run(
-        [*command, f"resume={run_dir}", "trainer.max_epochs=2"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    second = run_script([*command, f"resume={run_dir}", "trainer.max_epochs=2"], cwd=tmp_path, env=env, timeout=120)
     assert second.returncode == 0, second.stderr[-3000:]
     assert (run_dir / "resumed").is_dir() and not (tmp_path / "runs").exists()
     assert json.loads((run_dir / "metrics.json").read_text())["global_step"] == 4  # extended in place

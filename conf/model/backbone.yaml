@@ -23,3 +23,6 @@ hold_constant: true
 # The exact fast path: decoder steps, losses and the samples' forward kinematics through
 # torch.compile (docs/performance.md). On in experiment=cpu_small, cpu_long and paper_*.
 compile: false
+# Decoder steps per compiled graph (model.compile): longer graphs make fewer calls and take
+# longer to compile; results do not depend on it.
+decode_chunk: 10

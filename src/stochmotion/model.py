@@ -40,7 +40,7 @@ from stochmotion.methods import strip_report
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
 from stochmotion.skeleton import skeleton_for
 
-DECODE_CHUNK = 10  # decoder steps per compiled call (`Backbone.decode`)
+DECODE_CHUNK = 10  # the default of `decode_chunk`: decoder steps per compiled call (`Backbone.decode`)
 RECOMPILE_LIMIT = 64  # graphs per compiled method (`Backbone.fast`)
 
 
@@ -77,6 +77,8 @@ class Backbone(L.LightningModule):
         compile: run the decoder steps, the losses and the sampled futures' forward
             kinematics through torch.compile (the exact fast path; `fast`). Results
             equal the eager ones up to floating-point reassociation.
+        decode_chunk: decoder steps per compiled graph (`decode`). Longer graphs make
+            fewer calls and take longer to compile; the results do not depend on it.
     """
 
     # Buffers (register_buffer), derived from the hyper-parameters.
@@ -99,7 +101,10 @@ class Backbone(L.LightningModule):
         constants: Mapping | None = None,
         hold_constant: bool = True,
         compile: bool = False,
+        decode_chunk: int = DECODE_CHUNK,
     ):
+        if decode_chunk < 1:
+            raise ValueError(f"model.decode_chunk={decode_chunk}; expected a number of decoder steps, at least 1")
         conditioning, kl_annealing, curriculum = map(_plain, (conditioning, kl_annealing, curriculum))
         constants = _plain(constants) or None
         super().__init__()
@@ -194,8 +199,8 @@ class Backbone(L.LightningModule):
         Every random draw of the decoding is taken here, before the first step: the
         teacher-forcing coins and the scheme's per-step noise (`Conditioning.step_noise`).
         The steps themselves draw nothing, so the compiled decoder (`model.compile`) takes
-        exactly the eager decoder's draws. They run DECODE_CHUNK at a time, the compiled
-        function being one graph of DECODE_CHUNK steps; a last, shorter chunk runs eagerly.
+        exactly the eager decoder's draws. They run `decode_chunk` at a time, the compiled
+        function being one graph of that many steps; a last, shorter chunk runs eagerly.
         """
         n = h_z.shape[0]
         coins = None  # (T, N, 1): feed the truth at the next step; drawn only while p_tf > 0
@@ -208,11 +213,16 @@ class Backbone(L.LightningModule):
         # Contiguous inputs: a compiled graph is specialised on its inputs' strides, and these
         # would otherwise carry the window's length (t + T) into it.
         x, h = last_pose.flatten(1).contiguous(), h_z  # (N, P), (N, L)
+        if self.hparams.get("compile", False) and h.requires_grad and not x.requires_grad:
+            # Every later chunk's x, the previous chunk's last pose, requires grad; a graph is
+            # specialised on that, and the first chunk would otherwise compile a second one.
+            x = x.detach().requires_grad_()
         kl = h_z.new_zeros(n)
         poses = []
-        for start in range(0, steps, DECODE_CHUNK):
-            stop = min(start + DECODE_CHUNK, steps)
-            run = self.fast("decode_steps") if stop - start == DECODE_CHUNK else self.decode_steps
+        length = self.hparams.get("decode_chunk", DECODE_CHUNK)  # checkpoints from before the option: the default
+        for start in range(0, steps, length):
+            stop = min(start + length, steps)
+            run = self.fast("decode_steps") if stop - start == length else self.decode_steps
             x, h, chunk, chunk_kl = run(
                 x,
                 h,

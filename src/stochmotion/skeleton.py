@@ -80,7 +80,13 @@ class Skeleton:
         return lengths
 
     def offsets_like(self, x: torch.Tensor) -> torch.Tensor:
-        """(J, 3) offsets on x's device and dtype, converted once and cached."""
+        """(J, 3) offsets on x's device and dtype, converted once and cached.
+
+        Inside a compiled graph the conversion is part of the graph: a cache filled while
+        tracing would fail its own guard on the next call and compile the graph a second time.
+        """
+        if torch.compiler.is_compiling():
+            return self.offsets.to(device=x.device, dtype=x.dtype)
         key = (x.device, x.dtype)
         cached = self._offsets_cache.get(key)
         if cached is None:

@@ -6,13 +6,12 @@ Skipped, with the reason, when the archives are not in ../shared/data (or STOCHM
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import pytest
 from conftest import real_archive
+from scripts import run_script
 
 from stochmotion.data.prepare import LeakageWarning, MissingFilesWarning, load_release
 from stochmotion.data.protocols import standard_windows
@@ -74,9 +73,8 @@ def test_h36m_windows_cover_the_actions_the_copy_allows(h36m):
 def run_evaluate(tmp_path: Path, data: str, cache: Path) -> dict:
     archive = real_archive("h3.6m.zip" if data == "h36m" else "cmu_mocap.zip")
     out = tmp_path / f"zv-{data}"
-    subprocess.run(
+    done = run_script(
         [
-            sys.executable,
             "evaluate.py",
             "baseline=zero_velocity",
             f"data={data}",
@@ -87,10 +85,8 @@ def run_evaluate(tmp_path: Path, data: str, cache: Path) -> dict:
             "quality=false",
         ],
         cwd=ROOT,
-        check=True,
-        capture_output=True,
-        text=True,
     )
+    assert done.returncode == 0, done.stderr[-3000:]
     return json.loads((out / "metrics.json").read_text())
 
 

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import COMPILED_FRAMES
+from conftest import COMPILED_CHUNK, COMPILED_FRAMES
 from hydra import compose, initialize_config_dir
+from scripts import RANK_VARIABLES, run_script
 
 from stochmotion import methods
 from stochmotion.data.datamodule import RandomWindowSampler
@@ -74,12 +75,11 @@ def fault(rank: int, at_step: int, kind: str) -> tuple[str, ...]:
 
 
 def train_py(*overrides) -> list[str]:
-    return [sys.executable, str(ROOT / "train.py"), *map(str, overrides)]
+    return [str(ROOT / "train.py"), *map(str, overrides)]
 
 
 def torchrun(*overrides) -> list[str]:
     return [
-        sys.executable,
         "-m",
         "torch.distributed.run",
         "--nproc_per_node=2",
@@ -90,8 +90,21 @@ def torchrun(*overrides) -> list[str]:
     ]
 
 
+def python(*argv: str) -> list[str]:
+    return [sys.executable, *argv]
+
+
 def run(command: list[str], cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(command, cwd=cwd, env=env or ENV, capture_output=True, text=True, timeout=TIMEOUT)
+    """`python COMMAND...` to completion, forked (tests/scripts.py).
+
+    A process given a rank by its environment (SLURM_PROCID, ...) is a fresh interpreter, since
+    Lightning reads the rank when it is imported; so are the ranks that a launcher (torchrun,
+    Lightning's) starts.
+    """
+    env = env or ENV
+    if RANK_VARIABLES.isdisjoint(env):
+        return run_script(command, cwd=cwd, env=env, timeout=TIMEOUT)
+    return subprocess.run(python(*command), cwd=cwd, env=env, capture_output=True, text=True, timeout=TIMEOUT)
 
 
 def free_port() -> int:
@@ -133,7 +146,12 @@ def srun_style(overrides, cwd: Path, delay: float = 2.0) -> list[subprocess.Comp
         env = slurm_env(rank, "4242", port, SLURM_STEP_ID="0")
         processes.append(
             subprocess.Popen(
-                train_py(*overrides), cwd=cwd, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+                python(*train_py(*overrides)),
+                cwd=cwd,
+                env=env,
+                text=True,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
             )
         )
         time.sleep(delay)
@@ -185,7 +203,6 @@ def test_lightning_launcher_trains_on_two_ranks_and_the_run_evaluates_in_one_pro
     assert_rank_zero_run(run_dir)
     evaluation = run(
         [
-            sys.executable,
             str(ROOT / "evaluate.py"),
             f"run_dir={run_dir}",
             "inception=false",
@@ -316,10 +333,11 @@ def test_a_ddp_run_stopped_and_resumed_ends_as_the_uninterrupted_one(torchrun_ru
 
 
 # Per rank, the sizes of tests/model/test_compiled.py and tests/test_train_cli.py: Walker et al.,
-# 13 frames, 16 training windows and 8 validation windows (one per synthetic sequence).
+# 13 frames in chunks of 3, 16 training windows and 8 validation windows (one per synthetic sequence).
 COMPILED_SIZES = (
     "conditioning=walker",
     f"data.n_predicted={COMPILED_FRAMES}",
+    f"model.decode_chunk={COMPILED_CHUNK}",
     f"data.batch_size={2 * BATCH}",
     f"data.windows_per_epoch={2 * BATCH * STEPS_PER_EPOCH}",
     "data.synthetic.n_val=16",

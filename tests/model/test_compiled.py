@@ -10,21 +10,21 @@ at these sizes and find most of their graphs in the cache.
 
 import pytest
 import torch
-from conftest import COMPILED_FRAMES
+from conftest import COMPILED_CHUNK, COMPILED_FRAMES
 
 from stochmotion.geometry import quat_normalize
-from stochmotion.model import DECODE_CHUNK, Backbone
+from stochmotion.model import Backbone
 
 B, t, J, H = 16, 4, 32, 16  # the per-process batch and hidden size of the later stages
-T = COMPILED_FRAMES  # one compiled chunk and an eager remainder, as in the later stages
-assert DECODE_CHUNK < T < 2 * DECODE_CHUNK
+T = COMPILED_FRAMES  # compiled chunks, then an eager remainder, as in the later stages
+assert T > 2 * COMPILED_CHUNK and T % COMPILED_CHUNK
 SCHEMES = {
     "mixmatch": "stochmotion.mixmatch.MixAndMatch",
     "walker": "stochmotion.baselines.walker.PoseConditionedNoise",
 }
 
 
-def make(name: str, compiled: bool) -> Backbone:
+def make(name: str, compiled: bool, chunk: int = COMPILED_CHUNK) -> Backbone:
     torch.manual_seed(0)
     model = Backbone(
         {"_target_": SCHEMES[name]},
@@ -35,6 +35,7 @@ def make(name: str, compiled: bool) -> Backbone:
         kl_annealing={"steepness": 0.5, "midpoint": 5},
         curriculum={"start_step": 0, "end_step": 10},
         compile=compiled,
+        decode_chunk=chunk,
     )
     torch.nn.init.normal_(model.pose_head.weight, std=0.1)  # not the zero residual: samples move
     return model
@@ -76,7 +77,9 @@ def test_compiled_training_gives_eager_losses_with_the_same_draws(name):
     data = batches(12)
     eager_losses, eager_rng = train(make(name, compiled=False), data, p_tf=0.5)
     model = make(name, compiled=True)
-    compiled_losses, compiled_rng = train(model, data, p_tf=0.5)
+    torch._dynamo.reset()  # forget the graphs of other models: a second model's graph counts as a recompile
+    with torch._dynamo.config.patch(error_on_recompile=True):  # one size: every graph compiles once
+        compiled_losses, compiled_rng = train(model, data, p_tf=0.5)
     assert "decode_steps" in model.__dict__["_compiled"]  # the compiled graphs did run
     assert torch.equal(compiled_rng, eager_rng)  # the same number of draws, in the same order
     assert relative(compiled_losses, eager_losses) < 1e-4
@@ -95,6 +98,24 @@ def test_compiled_sampling_gives_eager_samples():
     assert relative(got.quaternions, expected.quaternions) < 1e-5
     assert relative(got.positions, expected.positions) < 1e-5
     assert not torch.allclose(got.quaternions[:, 0], got.quaternions[:, 1])  # the K futures differ
+
+
+def test_the_chunk_length_changes_no_result():
+    """Chunks of 3 or 10 steps, or all 13 at once: the same states pass between them, the same KL adds up.
+
+    The poses are identical; the KL is a sum of per-step terms in another grouping.
+    """
+    batch = batches(1)[0]
+    results = []
+    for chunk in (COMPILED_CHUNK, 10, T):
+        torch.manual_seed(4)
+        predicted, kl = make("walker", compiled=False, chunk=chunk)(batch["observed"], batch["future"], 0.5)
+        results.append((predicted, kl))
+    for predicted, kl in results[1:]:
+        assert torch.equal(predicted, results[0][0])
+        torch.testing.assert_close(kl, results[0][1], rtol=1e-6, atol=0)
+    with pytest.raises(ValueError, match="model.decode_chunk=0"):
+        make("walker", compiled=False, chunk=0)
 
 
 def test_compile_off_runs_the_plain_methods():

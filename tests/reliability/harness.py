@@ -11,13 +11,13 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
+from scripts import ScriptProcess, run_script, start_script
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -50,29 +50,26 @@ ENV = {
 
 
 def command(script: str, *overrides: str) -> list[str]:
-    """`python ROOT/SCRIPT ...`, or `python -m MODULE ...` for a dotted name."""
+    """`ROOT/SCRIPT ...`, or `-m MODULE ...` for a dotted name: what follows `python`."""
     entry = [str(ROOT / script)] if script.endswith(".py") else ["-m", script]
-    return [sys.executable, *entry, *map(str, overrides)]
+    return [*entry, *map(str, overrides)]
 
 
 def run(script: str, *overrides: str, cwd: Path, timeout: float = 180) -> subprocess.CompletedProcess:
     """`python SCRIPT OVERRIDES...` (or `python -m MODULE ARGS...`) to completion, output captured."""
-    return subprocess.run(
-        command(script, *overrides), cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout
-    )
+    return run_script(command(script, *overrides), cwd=cwd, env=ENV, timeout=timeout)
 
 
 def run_all(commands: dict[str, tuple], cwd: Path, workers: int = 3) -> dict[str, subprocess.CompletedProcess]:
-    """Several `run(*command)` at once (most of their time is importing torch), by name."""
+    """Several `run(*command)` at once, by name."""
     with ThreadPoolExecutor(workers) as pool:
         futures = {name: pool.submit(run, *command, cwd=cwd) for name, command in commands.items()}
         return {name: future.result() for name, future in futures.items()}
 
 
-def start(script: str, *overrides: str, cwd: Path, log: Path) -> subprocess.Popen:
+def start(script: str, *overrides: str, cwd: Path, log: Path) -> ScriptProcess:
     """`python SCRIPT OVERRIDES...` in the background, its output going to the file `log`."""
-    with open(log, "w") as stream:
-        return subprocess.Popen(command(script, *overrides), cwd=cwd, env=ENV, stdout=stream, stderr=subprocess.STDOUT)
+    return start_script(command(script, *overrides), cwd=cwd, env=ENV, log=log)
 
 
 def train_args(run_dir: Path, *overrides: str) -> list[str]:

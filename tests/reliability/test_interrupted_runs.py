@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import time
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from harness import (
     train_args,
 )
 from omegaconf import OmegaConf
+from scripts import ScriptProcess
 
 from stochmotion.training.callbacks import AtomicCheckpointIO
 from stochmotion.training.run import run_status, train
@@ -56,7 +56,7 @@ def weights(checkpoint: Path) -> dict[str, torch.Tensor]:
     return torch.load(checkpoint, map_location="cpu", weights_only=True)["state_dict"]
 
 
-def kill_after_step(process: subprocess.Popen, log: Path, run_dir: Path, step: int) -> None:
+def kill_after_step(process: ScriptProcess, log: Path, run_dir: Path, step: int) -> None:
     """SIGKILL `process` as soon as the periodic checkpoint of `step` exists (checked every 10 ms)."""
     marker = run_dir / "checkpoints" / "periodic" / f"step{step:07d}.ckpt"
     deadline = time.monotonic() + 120
