@@ -164,6 +164,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
         "--train-arg=data.val_subjects=[11]",
         "--eval-arg",
         f"data.cache_dir={tmp_path / 'cache'}",
+        "--report-arg=--no-figures",  # the tables only: tests/test_figures.py draws the figures from runs
     ]
     done = run_script(["-m", "stochmotion.reports.reproduce", *args], cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -171,7 +172,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert (run / "eval" / "metrics.json").is_file()
     for baseline in reproduce.baselines():
         assert (reproduce.baseline_dir(tmp_path / "runs", "h36m", baseline) / "metrics.json").is_file()
-    assert reproduce.main([*args, "--report-arg=--no-figures"]) == 0  # everything done already: only the report
+    assert reproduce.main(args) == 0  # everything done already: only the report
     entries = reproduce.read_log(tmp_path / "runs")
     second = [e for e in entries if e["invocation"] == entries[-1]["invocation"] and e.get("event") == "step"]
     assert [e["step"] for e in second] == ["report"]

@@ -3,9 +3,9 @@
 The compiled decoder steps, losses and forward kinematics must give eager's results up to
 floating-point reassociation, and take exactly eager's random draws: teacher-forcing coins,
 per-step noise and index sets are all drawn outside the compiled graphs. Each test compiles
-graphs of a few decoder steps (about a minute on 2 cores with a cold inductor cache); the
-later stages (`compiled(1)`, `compiled(2)`: tests/test_train_cli.py, tests/distributed) train
-at these sizes and find most of their graphs in the cache.
+graphs of 3 decoder steps (the first one about 1.5 minutes on 2 cores from an empty inductor
+cache); the later stages (`compiled(1)`, `compiled(2)`: tests/test_train_cli.py,
+tests/distributed) train at these sizes and find most of their graphs in the cache.
 """
 
 import pytest
