@@ -78,6 +78,7 @@ def test_compiled_training_gives_eager_losses_with_the_same_draws(name):
     eager_losses, eager_rng = train(make(name, compiled=False), data, p_tf=0.5)
     model = make(name, compiled=True)
     torch._dynamo.reset()  # forget the graphs of other models: a second model's graph counts as a recompile
+    model.skeleton._offsets_cache.clear()  # as in a fresh process: the eager twin filled the shared skeleton's
     with torch._dynamo.config.patch(error_on_recompile=True):  # one size: every graph compiles once
         compiled_losses, compiled_rng = train(model, data, p_tf=0.5)
     assert "decode_steps" in model.__dict__["_compiled"]  # the compiled graphs did run
