@@ -120,6 +120,25 @@ def run_script(
     return subprocess.CompletedProcess(process.args, process.wait(), stdout, stderr)
 
 
+def run_python(
+    argv: Sequence[str | os.PathLike],
+    *,
+    cwd: str | os.PathLike,
+    env: Mapping[str, str] | None = None,
+    timeout: float | None = None,
+) -> subprocess.CompletedProcess:
+    """`python ARGV...` to completion: forked (`run_script`) unless its environment gives it a rank.
+
+    A process with a rank (RANK_VARIABLES) is a fresh interpreter, since Lightning reads the
+    rank when it is imported.
+    """
+    environ = dict(os.environ if env is None else env)
+    if RANK_VARIABLES.isdisjoint(environ):
+        return run_script(argv, cwd=cwd, env=environ, timeout=timeout)
+    command = [sys.executable, *map(str, argv)]
+    return subprocess.run(command, cwd=cwd, env=environ, capture_output=True, text=True, timeout=timeout)
+
+
 def _main(argv: list[str], cwd: str, env: dict[str, str], out: str, err: str) -> None:
     """The forked process: what `python ARGV` does after its imports, then exit with its status."""
     for fd, path in ((1, out), (2, err)):

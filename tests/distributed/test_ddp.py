@@ -22,7 +22,7 @@ import pytest
 import torch
 from conftest import COMPILED_CHUNK, COMPILED_FRAMES
 from hydra import compose, initialize_config_dir
-from scripts import RANK_VARIABLES, run_script
+from scripts import run_python
 
 from stochmotion import methods
 from stochmotion.data.datamodule import RandomWindowSampler
@@ -90,21 +90,11 @@ def torchrun(*overrides) -> list[str]:
     ]
 
 
-def python(*argv: str) -> list[str]:
-    return [sys.executable, *argv]
-
-
 def run(command: list[str], cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    """`python COMMAND...` to completion, forked (tests/scripts.py).
-
-    A process given a rank by its environment (SLURM_PROCID, ...) is a fresh interpreter, since
-    Lightning reads the rank when it is imported; so are the ranks that a launcher (torchrun,
-    Lightning's) starts.
-    """
-    env = env or ENV
-    if RANK_VARIABLES.isdisjoint(env):
-        return run_script(command, cwd=cwd, env=env, timeout=TIMEOUT)
-    return subprocess.run(python(*command), cwd=cwd, env=env, capture_output=True, text=True, timeout=TIMEOUT)
+    """`python COMMAND...` to completion (tests/scripts.py: forked, or a fresh interpreter for a
+    process its environment gives a rank); the ranks a launcher (torchrun, Lightning's) starts are
+    fresh interpreters."""
+    return run_python(command, cwd=cwd, env=env or ENV, timeout=TIMEOUT)
 
 
 def free_port() -> int:
@@ -146,7 +136,7 @@ def srun_style(overrides, cwd: Path, delay: float = 2.0) -> list[subprocess.Comp
         env = slurm_env(rank, "4242", port, SLURM_STEP_ID="0")
         processes.append(
             subprocess.Popen(
-                python(*train_py(*overrides)),
+                [sys.executable, *train_py(*overrides)],
                 cwd=cwd,
                 env=env,
                 text=True,
