@@ -4,7 +4,8 @@
 
 Each figure is the median of several repetitions, with min and max, measured
 in this one run on this machine; the JSON records the machine, the git commit
-and the command. Sections:
+and the command of each section (`sections`; with --merge, sections not run now keep
+theirs), and `machine` is the train section's. Sections:
 
 - data: preparation of the full Human3.6M archive from a cold cache
   (target <= 60 s) and reload of the prepared cache (target <= 2 s).
@@ -22,8 +23,14 @@ and the command. Sections:
   model, batch and optimiser at `cpu_small` (overhead ratio, target <= 1.10).
 - runs: the wall time of a whole `python train.py experiment=cpu_small` run on Human3.6M with
   model.compile=false and =true (cpu_small_run_speedup; the compiled run compiles from an
-  empty cache), and a 500-step cpu_small run in bf16-mixed against its fp32 twin
-  (bf16_val_elbo_rel_diff, target <= 3 %).
+  empty cache).
+- precision: for each of `--precision-seeds` (default 0-4), three 500-step cpu_small runs on
+  Human3.6M from that seed: bf16-mixed, its fp32 twin (both on the fast path) and the fp32
+  eager twin. bf16_val_elbo_rel_diff: the bf16 run's val/elbo against its fp32 twin's, per
+  seed (target <= 3 % for every seed); fp32_paths_val_elbo_rel_diff: the same for the two
+  exact fp32 paths, which take the same draws and differ only by floating-point
+  reassociation (how far 500 steps of training amplify rounding alone). The runs are kept in
+  `--work-dir` and reused, so an interrupted section resumes.
 - approaches: bench/approaches.py, the fast path's profile and the alternatives measured.
 - sampling: K = 50 futures for N conditions in one batched call against a
   loop drawing one future at a time (speed-up, target >= 10), and through the exact fast path
@@ -516,11 +523,8 @@ def train_run(archive: Path, run: Path, overrides: list[str]) -> tuple[float, di
 
 
 def bench_runs(args) -> dict:
-    """Whole cpu_small runs, eager against the exact fast path; a 500-step bf16-mixed run against its fp32 twin.
-
-    The first compiled run pays the compile (the inductor cache is cleared first); the twins of
-    the bf16 comparison train from the same seed on the same data.
-    """
+    """Whole cpu_small runs, eager against the exact fast path (the compiled run pays its compile:
+    the inductor cache is cleared first)."""
     archive = Path(args.data_dir) / "h3.6m.zip"
     if not archive.is_file():
         return {"runs_skipped": f"{archive} not found"}
@@ -530,30 +534,78 @@ def bench_runs(args) -> dict:
     try:
         eager_s, eager = train_run(archive, scratch / "eager", ["model.compile=false"])
         compiled_s, compiled = train_run(archive, scratch / "compiled", ["model.compile=true"])
-        short = ["trainer.max_epochs=10"]  # 500 iterations of 50
-        _, fp32 = train_run(archive, scratch / "fp32", short)
-        _, bf16 = train_run(archive, scratch / "bf16", [*short, "trainer.precision=bf16-mixed"])
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
         if env_cache is None:
             os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
         else:
             os.environ["TORCHINDUCTOR_CACHE_DIR"] = env_cache
-    diff = abs(bf16["val/elbo"] - fp32["val/elbo"]) / abs(fp32["val/elbo"])
     return {
         "cpu_small_run_seconds_eager": eager_s,
         "cpu_small_run_seconds_compiled": compiled_s,
         "cpu_small_run_steps": [eager["global_step"], compiled["global_step"]],
         "cpu_small_run_speedup": eager_s / compiled_s,
         "cpu_small_run_val_elbo": {"eager": eager["val/elbo"], "compiled": compiled["val/elbo"]},
-        "bf16_val_elbo_rel_diff": {
-            "fp32": fp32["val/elbo"],
-            "bf16": bf16["val/elbo"],
-            "steps": [fp32["global_step"], bf16["global_step"]],
-            "rel_diff": diff,
-            "target": 0.03,
-            "meets_target": diff <= 0.03,
-        },
+    }
+
+
+PRECISION_RUNS = {  # name: overrides of a 500-step cpu_small run (10 epochs of 50 iterations)
+    "fp32": ["trainer.max_epochs=10"],
+    "fp32_eager": ["trainer.max_epochs=10", "model.compile=false"],
+    "bf16": ["trainer.max_epochs=10", "trainer.precision=bf16-mixed"],
+}
+BF16_TARGET = 0.03
+
+
+def kept_run(archive: Path, run: Path, overrides: list[str]) -> dict:
+    """metrics.json of a finished run in `run`, or of a new one (a run left unfinished is started again)."""
+    metrics = run / "metrics.json"
+    if metrics.is_file():
+        print(f"[bench] reusing {run}", flush=True)
+        return json.loads(metrics.read_text())
+    shutil.rmtree(run, ignore_errors=True)
+    return train_run(archive, run, overrides)[1]
+
+
+def paired_rel_diffs(runs: dict, seeds: list[int], name: str, twin: str) -> dict:
+    diffs = [abs(runs[s][name] - runs[s][twin]) / abs(runs[s][twin]) for s in seeds]
+    return {**summary(diffs), "per_seed": dict(zip(map(str, seeds), diffs))}
+
+
+def bench_precision(args) -> dict:
+    """bf16-mixed against fp32, and the fp32 fast path against fp32 eager, over several seeds."""
+    archive = Path(args.data_dir) / "h3.6m.zip"
+    if not archive.is_file():
+        return {"precision_skipped": f"{archive} not found"}
+    work = Path(args.work_dir) / "precision"
+    env_cache = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(work / "inductor")  # compile times are not measured here
+    seeds = args.precision_seeds
+    runs: dict[int, dict] = {}
+    try:
+        for seed in seeds:
+            runs[seed] = {}
+            for name, overrides in PRECISION_RUNS.items():
+                metrics = kept_run(archive, work / f"seed{seed}" / name, [*overrides, f"seed={seed}"])
+                if metrics["global_step"] != 500:
+                    raise RuntimeError(
+                        f"{work / f'seed{seed}' / name} stopped at step {metrics['global_step']}, not 500"
+                    )
+                runs[seed][name] = metrics["val/elbo"]
+    finally:
+        if env_cache is None:
+            os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
+        else:
+            os.environ["TORCHINDUCTOR_CACHE_DIR"] = env_cache
+    bf16 = paired_rel_diffs(runs, seeds, "bf16", "fp32")
+    worst = bf16["max"]
+    bf16.update(target=BF16_TARGET, meets_target=worst <= BF16_TARGET)
+    if worst > BF16_TARGET:
+        bf16["missed_by"] = worst / BF16_TARGET
+    return {
+        "bf16_val_elbo_rel_diff": bf16,
+        "fp32_paths_val_elbo_rel_diff": paired_rel_diffs(runs, seeds, "fp32_eager", "fp32"),
+        "precision_val_elbo": {"steps": 500, "seeds": {str(s): runs[s] for s in seeds}},
     }
 
 
@@ -568,6 +620,7 @@ SECTIONS = {
     "approaches": bench_approaches_section,
     "sampling": bench_sampling,
     "runs": bench_runs,
+    "precision": bench_precision,
     "data": bench_data,
     "eval": bench_eval,
 }
@@ -592,6 +645,12 @@ def main() -> None:
     parser.add_argument("--sampling-conditions", type=int, default=10, help="N of the sampling benchmark")
     parser.add_argument("--eval-repeats", type=int, default=2, help="repetitions of the (minutes-long) evaluation")
     parser.add_argument("--cpu-small-run", default=None, help="a finished cpu_small run to evaluate")
+    parser.add_argument(
+        "--precision-seeds", type=int, nargs="*", default=[0, 1, 2, 3, 4], help="seeds of the precision section"
+    )
+    parser.add_argument(
+        "--work-dir", default=str(ROOT / ".cache" / "bench"), help="runs kept between invocations (precision)"
+    )
     parser.add_argument("--data-dir", default=os.environ.get("STOCHMOTION_DATA", str(ROOT / ".." / "shared" / "data")))
     args = parser.parse_args()
 
@@ -600,8 +659,11 @@ def main() -> None:
     # Compile times as on a fresh machine: an empty inductor cache (first steps fill it).
     os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench-inductor-")
     result = json.loads(out.read_text()) if args.merge and out.is_file() else {}
-    result.update(command=command, machine=machine(), git_commit=git_commit())
     provenance = result.setdefault("sections", {})
+    for record in provenance.values():  # files from before sections recorded their machine: the file's
+        record.setdefault("machine", result.get("machine"))
+    here = machine()
+    result.update(command=command, git_commit=git_commit())
     for name in args.only:
         print(f"[bench] {name} ...", flush=True)
         started = time.perf_counter()
@@ -611,7 +673,10 @@ def main() -> None:
             "git_commit": result["git_commit"],
             "seconds": time.perf_counter() - started,
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "machine": here,
         }
+        # `machine` names the train section's machine, the one the speed targets are measured on.
+        result["machine"] = provenance.get("train", provenance[name])["machine"]
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=1))  # after every section: a later failure loses only its own
     print(f"{'figure':24s} {'median':>10s} {'min':>10s} {'max':>10s} {'target':>8s}")
