@@ -13,21 +13,35 @@ batch 64, 16 -> 60 frames), side by side in one process, each the median of repe
 - gru_encoder_hoisted: a GRU encoder written out (input projections of all frames in one
   matmul, then compiled chunks of 10 recurrent steps) against nn.GRU; forward and backward.
 
-None of the three alternatives is used by the model: the first compiles for minutes and
-gains nothing over the chunks, the second is the slower form, and the third gains too little
-for a second GRU implementation to keep in step with nn.GRU. They stay here so that their
-figures can be re-measured.
+At the paper configuration (GRUs of 1024), where the utilisation target is set:
+
+- profile_compiled_paper: the compiled step's time, the share of it spent in matmul kernels
+  (torch.profiler's self time of aten::mm / addmm / bmm), the rate those kernels reach against
+  the same-process 2048^2 rate, and the rates of the step's own matmul shapes (64-row products
+  by the 1024 x 3072 recurrent weights and their gradients) side by side.
+- gru_one_weight_gradient: a GRU layer as one autograd function whose backward forms each
+  recurrent weight's gradient as one product over all time steps ((3H x T*B) by (T*B x H))
+  instead of one (3H x B) by (B x H) product per step accumulated into the gradient, against
+  nn.GRU; forward and backward at H = 128 and H = 1024, 60 frames.
+
+None of the alternatives is used by the model: the whole-decoder graph compiles for minutes
+and gains nothing over the chunks, batched 3 x 3 matmuls are the slower form, and the two GRU
+forms gain too little (or lose) for a second GRU implementation to keep in step with nn.GRU.
+They stay here so that their figures can be re-measured.
 """
 
 from __future__ import annotations
 
+import statistics
 import time
 from collections.abc import Callable
 from typing import Any
 
 import torch
 from run import (  # bench/run.py (bench/ is on the path)
+    analytic_flops,
     build_model,
+    matmul_flops_per_second,
     plain_step_function,
     random_batch,
     summary,
@@ -201,6 +215,146 @@ def gru_encoder_hoisted(repeats: int, chunk: int = 10) -> dict:
     return result
 
 
+MATMUL_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
+
+
+def matmul_rate(m: int, k: int, n: int, repeats: int) -> float:
+    """FLOP/s of an (m x k) by (k x n) fp32 product, the median of `repeats`."""
+    a, b = torch.randn(m, k), torch.randn(k, n)
+    a @ b
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ b
+        rates.append(2 * m * k * n / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
+def profile_compiled_paper(repeats: int, hidden: int = 1024, batch: int = 64, steps: int = 60) -> dict:
+    """Where the compiled paper-configuration step spends its time: matmul kernels or the rest."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+
+    data = random_batch(batch)
+    torch.manual_seed(0)
+    step = plain_step_function(build_model(hidden, compiled=True))
+    step(data)  # compile
+    step(data)
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        step(data)
+        seconds.append(time.perf_counter() - start)
+    with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(2):
+            step(data)
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    matmul = sum(e.self_cpu_time_total for e in events if e.key in MATMUL_OPS)
+    peak = statistics.median(matmul_flops_per_second(repeats=5))
+    flops = analytic_flops(hidden)
+    step_seconds = statistics.median(seconds)
+    matmul_seconds = matmul / total * step_seconds  # the profiled share of the unprofiled step time
+    shapes = {  # the recurrent products of one step of one GRU, forward and backward
+        f"{batch}x{hidden}x{3 * hidden} (h W_hh^T, forward)": (batch, hidden, 3 * hidden),
+        f"{batch}x{3 * hidden}x{hidden} (dgates W_hh, backward)": (batch, 3 * hidden, hidden),
+        f"{3 * hidden}x{batch}x{hidden} (W_hh's gradient, one step)": (3 * hidden, batch, hidden),
+        f"{3 * hidden}x{steps * batch}x{hidden} (W_hh's gradient, {steps} steps at once)": (
+            3 * hidden,
+            steps * batch,
+            hidden,
+        ),
+    }
+    return {
+        "hidden_size": hidden,
+        "step_seconds": summary(seconds),
+        "utilisation": flops / step_seconds / peak,
+        "matmul_share": matmul / total,
+        "matmul_rate_over_peak": flops / matmul_seconds / peak,
+        "shape_rate_over_peak": {name: matmul_rate(*shape, 10) / peak for name, shape in shapes.items()},
+        "matmul_flops_per_second": peak,
+    }
+
+
+class GRUOneWeightGradient(torch.autograd.Function):
+    """One GRU layer over (B, T, I) from a zero state -> the last state (B, H), as nn.GRU's.
+
+    The backward pass runs the recurrence in reverse for the states' gradients only, keeping
+    each step's gate gradients, and then forms the gradients of W_hh and W_ih as one product each.
+    """
+
+    @staticmethod
+    def forward(ctx, x, w_ih, w_hh, b_ih, b_hh):
+        batch, steps, _ = x.shape
+        projected = F.linear(x, w_ih, b_ih).transpose(0, 1)  # (T, B, 3H), all frames in one product
+        h = x.new_zeros(batch, w_hh.shape[1])
+        states, gates = [], []
+        for t in range(steps):
+            i_r, i_z, i_n = projected[t].chunk(3, -1)
+            h_r, h_z, h_n = F.linear(h, w_hh, b_hh).chunk(3, -1)
+            r, z = torch.sigmoid(i_r + h_r), torch.sigmoid(i_z + h_z)
+            n = torch.tanh(i_n + r * h_n)
+            states.append(h)
+            gates.append((r, z, n, h_n))
+            h = n + z * (h - n)
+        ctx.save_for_backward(x, w_ih, w_hh, torch.stack(states))
+        ctx.gates = gates
+        return h
+
+    @staticmethod
+    def backward(ctx, grad_h):
+        x, w_ih, w_hh, states = ctx.saved_tensors
+        d_inputs, d_recurrent = [], []
+        for t in reversed(range(x.shape[1])):
+            r, z, n, h_n = ctx.gates[t]
+            d_n = grad_h * (1 - z) * (1 - n * n)
+            d_z = grad_h * (states[t] - n) * z * (1 - z)
+            d_r = d_n * h_n * r * (1 - r)
+            d_recurrent.append(torch.cat([d_r, d_z, d_n * r], -1))  # (B, 3H): d(h W_hh^T + b_hh)
+            d_inputs.append(torch.cat([d_r, d_z, d_n], -1))  # (B, 3H): d(x W_ih^T + b_ih)
+            grad_h = grad_h * z + d_recurrent[-1] @ w_hh
+        d_recurrent_all = torch.stack(d_recurrent[::-1]).flatten(0, 1)  # (T*B, 3H), time-major
+        d_inputs_all = torch.stack(d_inputs[::-1]).transpose(0, 1).flatten(0, 1)  # (B*T, 3H), as x
+        grad_w_hh = d_recurrent_all.T @ states.flatten(0, 1)
+        grad_w_ih = d_inputs_all.T @ x.flatten(0, 1)
+        grad_x = (d_inputs_all @ w_ih).view_as(x)
+        return grad_x, grad_w_ih, grad_w_hh, d_inputs_all.sum(0), d_recurrent_all.sum(0)
+
+
+def gru_one_weight_gradient(repeats: int, hidden_sizes: tuple[int, ...] = (128, 1024), steps: int = 60) -> dict:
+    """nn.GRU against GRUOneWeightGradient, forward and backward over `steps` frames of batch 64."""
+    return {f"hidden_{hidden}": gru_forms_side_by_side(hidden, steps, repeats) for hidden in hidden_sizes}
+
+
+def gru_forms_side_by_side(hidden: int, steps: int, repeats: int) -> dict:
+    torch.manual_seed(0)
+    gru = torch.nn.GRU(128, hidden, batch_first=True)
+    x = torch.randn(64, steps, 128, requires_grad=True)
+    weights = tuple(gru.parameters())  # weight_ih_l0, weight_hh_l0, bias_ih_l0, bias_hh_l0
+    target = torch.randn(64, hidden)
+    functions = {
+        "nn_gru": lambda: gru(x)[1][-1],
+        "one_weight_gradient": lambda: GRUOneWeightGradient.apply(x, *weights),
+    }
+    gradients: dict[str, list[torch.Tensor]] = {}
+    figures: dict[str, Any] = {}
+    for name, function in functions.items():
+
+        def run(function=function) -> None:
+            gru.zero_grad(set_to_none=True)
+            x.grad = None
+            (function() * target).sum().backward()
+
+        run()
+        gradients[name] = [t.grad.clone() for t in (x, *weights) if t.grad is not None]
+        figures[name] = median_ms(run, repeats)
+    figures["max_rel_gradient_difference"] = max(
+        float((a - b).abs().max() / b.abs().max()) for a, b in zip(*gradients.values(), strict=True)
+    )
+    figures["ratio_to_nn_gru"] = figures["one_weight_gradient"]["median"] / figures["nn_gru"]["median"]
+    return figures
+
+
 def bench_approaches(args) -> dict:
     batch = random_batch(64)
     repeats = max(args.repeats, 5)
@@ -213,5 +367,7 @@ def bench_approaches(args) -> dict:
             "whole_decoder_graph": whole_decoder_graph(batch, args.small_iterations, args.repeats),
             "fk_batched_matmul": fk_batched_matmul(repeats),
             "gru_encoder_hoisted": gru_encoder_hoisted(repeats),
+            "profile_compiled_paper": profile_compiled_paper(args.repeats),
+            "gru_one_weight_gradient": gru_one_weight_gradient(args.repeats),
         }
     }

@@ -62,6 +62,8 @@ from typing import Any
 
 import torch
 
+from stochmotion.files import write_text_atomically
+
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"prep_seconds": 60.0, "reload_seconds": 2.0, "eval_seconds_cpu_small": 600.0}
 LOWER_BOUNDS = {"utilisation_paper": 0.75, "sampling_speedup": 10.0, "speedup_cpu_small": 3.0}
@@ -626,6 +628,24 @@ SECTIONS = {
 }
 
 
+def write_figures(out: Path, figures: dict, provenance: dict, merge: bool) -> dict:
+    """Write this invocation's figures over the file's (read again now: another invocation may have
+    written a section since) or alone; returns what was written."""
+    result = json.loads(out.read_text()) if merge and out.is_file() else {}
+    sections = result.setdefault("sections", {})
+    for record in sections.values():  # files from before sections recorded their machine: the file's
+        record.setdefault("machine", result.get("machine"))
+    result.update(figures)
+    sections.update(provenance)
+    last = max(sections.values(), key=lambda record: record["finished"])
+    # `machine` names the train section's machine, the one the speed targets are measured on.
+    result.update(command=last["command"], git_commit=last["git_commit"])
+    result["machine"] = sections.get("train", last)["machine"]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomically(out, json.dumps(result, indent=1))
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="reports/bench.json")
@@ -658,27 +678,22 @@ def main() -> None:
     command = " ".join([Path(sys.executable).name, *sys.argv])
     # Compile times as on a fresh machine: an empty inductor cache (first steps fill it).
     os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench-inductor-")
-    result = json.loads(out.read_text()) if args.merge and out.is_file() else {}
-    provenance = result.setdefault("sections", {})
-    for record in provenance.values():  # files from before sections recorded their machine: the file's
-        record.setdefault("machine", result.get("machine"))
-    here = machine()
-    result.update(command=command, git_commit=git_commit())
+    figures: dict[str, Any] = {}  # this invocation's
+    provenance: dict[str, dict] = {}
+    result: dict[str, Any] = {}
+    here, commit = machine(), git_commit()
     for name in args.only:
         print(f"[bench] {name} ...", flush=True)
         started = time.perf_counter()
-        result.update(SECTIONS[name](args))
+        figures.update(SECTIONS[name](args))
         provenance[name] = {
             "command": command,
-            "git_commit": result["git_commit"],
+            "git_commit": commit,
             "seconds": time.perf_counter() - started,
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "machine": here,
         }
-        # `machine` names the train section's machine, the one the speed targets are measured on.
-        result["machine"] = provenance.get("train", provenance[name])["machine"]
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(result, indent=1))  # after every section: a later failure loses only its own
+        result = write_figures(out, figures, provenance, args.merge)  # a later failure loses only its own section
     print(f"{'figure':24s} {'median':>10s} {'min':>10s} {'max':>10s} {'target':>8s}")
     for key, value in result.items():
         if isinstance(value, dict) and "median" in value:
