@@ -30,7 +30,7 @@ theirs), and `machine` is the train section's. Sections:
   seed (target <= 3 % for every seed); fp32_paths_val_elbo_rel_diff: the same for the two
   exact fp32 paths, which take the same draws and differ only by floating-point
   reassociation (how far 500 steps of training amplify rounding alone). The runs are kept in
-  `--work-dir` and reused, so an interrupted section resumes.
+  `--work-dir` and reused by a later invocation at the same commit, so an interrupted section resumes.
 - approaches: bench/approaches.py, the fast path's profile and the alternatives measured.
 - sampling: K = 50 futures for N conditions in one batched call against a
   loop drawing one future at a time (speed-up, target >= 10), and through the exact fast path
@@ -559,14 +559,19 @@ PRECISION_RUNS = {  # name: overrides of a 500-step cpu_small run (10 epochs of 
 BF16_TARGET = 0.03
 
 
-def kept_run(archive: Path, run: Path, overrides: list[str]) -> dict:
-    """metrics.json of a finished run in `run`, or of a new one (a run left unfinished is started again)."""
-    metrics = run / "metrics.json"
-    if metrics.is_file():
+def kept_run(archive: Path, run: Path, overrides: list[str], commit: str) -> dict:
+    """metrics.json of a run in `run` finished by this commit's code, or of a new one.
+
+    A run left unfinished is started again; a tree with uncommitted changes reuses nothing.
+    """
+    metrics, stamp = run / "metrics.json", run / "bench_commit"
+    if metrics.is_file() and stamp.is_file() and stamp.read_text() == commit and not commit.endswith("-dirty"):
         print(f"[bench] reusing {run}", flush=True)
         return json.loads(metrics.read_text())
     shutil.rmtree(run, ignore_errors=True)
-    return train_run(archive, run, overrides)[1]
+    finished = train_run(archive, run, overrides)[1]
+    stamp.write_text(commit)
+    return finished
 
 
 def paired_rel_diffs(runs: dict, seeds: list[int], name: str, twin: str) -> dict:
@@ -582,13 +587,13 @@ def bench_precision(args) -> dict:
     work = Path(args.work_dir) / "precision"
     env_cache = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
     os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(work / "inductor")  # compile times are not measured here
-    seeds = args.precision_seeds
+    seeds, commit = args.precision_seeds, git_commit()
     runs: dict[int, dict] = {}
     try:
         for seed in seeds:
             runs[seed] = {}
             for name, overrides in PRECISION_RUNS.items():
-                metrics = kept_run(archive, work / f"seed{seed}" / name, [*overrides, f"seed={seed}"])
+                metrics = kept_run(archive, work / f"seed{seed}" / name, [*overrides, f"seed={seed}"], commit)
                 if metrics["global_step"] != 500:
                     raise RuntimeError(
                         f"{work / f'seed{seed}' / name} stopped at step {metrics['global_step']}, not 500"
