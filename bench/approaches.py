@@ -337,7 +337,7 @@ def gru_forms_side_by_side(hidden: int, steps: int, repeats: int) -> dict:
         "one_weight_gradient": lambda: GRUOneWeightGradient.apply(x, *weights),
     }
     gradients: dict[str, list[torch.Tensor]] = {}
-    figures: dict[str, Any] = {}
+    runs = {}
     for name, function in functions.items():
 
         def run(function=function) -> None:
@@ -347,11 +347,18 @@ def gru_forms_side_by_side(hidden: int, steps: int, repeats: int) -> dict:
 
         run()
         gradients[name] = [t.grad.clone() for t in (x, *weights) if t.grad is not None]
-        figures[name] = median_ms(run, repeats)
+        runs[name] = run
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for repeat in range(repeats):  # interleaved, each form first in turn, so that drift affects both
+        for name in list(runs)[:: 1 if repeat % 2 == 0 else -1]:
+            start = time.perf_counter()
+            runs[name]()
+            times[name].append(1000 * (time.perf_counter() - start))
+    figures: dict[str, Any] = {name: summary(values) for name, values in times.items()}
+    figures["ratio_to_nn_gru"] = summary([a / b for a, b in zip(times["one_weight_gradient"], times["nn_gru"])])
     figures["max_rel_gradient_difference"] = max(
         float((a - b).abs().max() / b.abs().max()) for a, b in zip(*gradients.values(), strict=True)
     )
-    figures["ratio_to_nn_gru"] = figures["one_weight_gradient"]["median"] / figures["nn_gru"]["median"]
     return figures
 
 
@@ -368,6 +375,6 @@ def bench_approaches(args) -> dict:
             "fk_batched_matmul": fk_batched_matmul(repeats),
             "gru_encoder_hoisted": gru_encoder_hoisted(repeats),
             "profile_compiled_paper": profile_compiled_paper(args.repeats),
-            "gru_one_weight_gradient": gru_one_weight_gradient(args.repeats),
+            "gru_one_weight_gradient": gru_one_weight_gradient(max(args.repeats, 9)),
         }
     }
