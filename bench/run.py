@@ -579,6 +579,14 @@ def paired_rel_diffs(runs: dict, seeds: list[int], name: str, twin: str) -> dict
     return {**summary(diffs), "per_seed": dict(zip(map(str, seeds), diffs))}
 
 
+def on_every_seed(figure: dict, target: float) -> dict:
+    """Attach an upper `target` that every seed's figure must meet (`missed_by`: the worst's factor)."""
+    figure.update(target=target, meets_target=figure["max"] <= target)
+    if not figure["meets_target"]:
+        figure["missed_by"] = figure["max"] / target
+    return figure
+
+
 def bench_precision(args) -> dict:
     """bf16-mixed against fp32, and the fp32 fast path against fp32 eager, over several seeds."""
     archive = Path(args.data_dir) / "h3.6m.zip"
@@ -604,13 +612,8 @@ def bench_precision(args) -> dict:
             os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
         else:
             os.environ["TORCHINDUCTOR_CACHE_DIR"] = env_cache
-    bf16 = paired_rel_diffs(runs, seeds, "bf16", "fp32")
-    worst = bf16["max"]
-    bf16.update(target=BF16_TARGET, meets_target=worst <= BF16_TARGET)
-    if worst > BF16_TARGET:
-        bf16["missed_by"] = worst / BF16_TARGET
     return {
-        "bf16_val_elbo_rel_diff": bf16,
+        "bf16_val_elbo_rel_diff": on_every_seed(paired_rel_diffs(runs, seeds, "bf16", "fp32"), BF16_TARGET),
         "fp32_paths_val_elbo_rel_diff": paired_rel_diffs(runs, seeds, "fp32_eager", "fp32"),
         "precision_val_elbo": {"steps": 500, "seeds": {str(s): runs[s] for s in seeds}},
     }
