@@ -22,8 +22,9 @@ theirs), and `machine` is the train section's. Sections:
   target <= 1e-4); the full Lightning training step against a plain PyTorch loop of the same
   model, batch and optimiser at `cpu_small` (overhead ratio, target <= 1.10).
 - runs: the wall time of a whole `python train.py experiment=cpu_small` run on Human3.6M with
-  model.compile=false and =true (cpu_small_run_speedup; the compiled run compiles from an
-  empty cache).
+  model.compile=false and =true: cpu_small_run_speedup, the compiled run compiling from an
+  empty cache; cpu_small_run_speedup_warm, a second compiled run loading the first's graphs
+  from the cache.
 - precision: for each of `--precision-seeds` (default 0-4), three 500-step cpu_small runs on
   Human3.6M from that seed: bf16-mixed, its fp32 twin (both on the fast path) and the fp32
   eager twin. bf16_val_elbo_rel_diff: the bf16 run's val/elbo against its fp32 twin's, per
@@ -525,8 +526,9 @@ def train_run(archive: Path, run: Path, overrides: list[str]) -> tuple[float, di
 
 
 def bench_runs(args) -> dict:
-    """Whole cpu_small runs, eager against the exact fast path (the compiled run pays its compile:
-    the inductor cache is cleared first)."""
+    """Whole cpu_small runs, eager against the exact fast path: first from an empty inductor cache
+    (the run pays its compile, as the first run of its sizes on a machine does), then again with
+    the graphs that run left in the cache (as every later run of the same sizes)."""
     archive = Path(args.data_dir) / "h3.6m.zip"
     if not archive.is_file():
         return {"runs_skipped": f"{archive} not found"}
@@ -536,6 +538,7 @@ def bench_runs(args) -> dict:
     try:
         eager_s, eager = train_run(archive, scratch / "eager", ["model.compile=false"])
         compiled_s, compiled = train_run(archive, scratch / "compiled", ["model.compile=true"])
+        warm_s, warm = train_run(archive, scratch / "compiled_warm", ["model.compile=true"])
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
         if env_cache is None:
@@ -545,9 +548,15 @@ def bench_runs(args) -> dict:
     return {
         "cpu_small_run_seconds_eager": eager_s,
         "cpu_small_run_seconds_compiled": compiled_s,
-        "cpu_small_run_steps": [eager["global_step"], compiled["global_step"]],
+        "cpu_small_run_seconds_compiled_warm": warm_s,
+        "cpu_small_run_steps": [eager["global_step"], compiled["global_step"], warm["global_step"]],
         "cpu_small_run_speedup": eager_s / compiled_s,
-        "cpu_small_run_val_elbo": {"eager": eager["val/elbo"], "compiled": compiled["val/elbo"]},
+        "cpu_small_run_speedup_warm": eager_s / warm_s,
+        "cpu_small_run_val_elbo": {
+            "eager": eager["val/elbo"],
+            "compiled": compiled["val/elbo"],
+            "compiled_warm": warm["val/elbo"],
+        },
     }
 
 
