@@ -218,18 +218,6 @@ def gru_encoder_hoisted(repeats: int, chunk: int = 10) -> dict:
 MATMUL_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
 
 
-def matmul_rate(m: int, k: int, n: int, repeats: int) -> float:
-    """FLOP/s of an (m x k) by (k x n) fp32 product, the median of `repeats`."""
-    a, b = torch.randn(m, k), torch.randn(k, n)
-    a @ b
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        a @ b
-        rates.append(2 * m * k * n / (time.perf_counter() - start))
-    return statistics.median(rates)
-
-
 def profile_compiled_paper(repeats: int, hidden: int = 1024, batch: int = 64, steps: int = 60) -> dict:
     """Where the compiled paper-configuration step spends its time: matmul kernels or the rest."""
     from torch.profiler import ProfilerActivity
@@ -271,7 +259,10 @@ def profile_compiled_paper(repeats: int, hidden: int = 1024, batch: int = 64, st
         "utilisation": flops / step_seconds / peak,
         "matmul_share": matmul / total,
         "matmul_rate_over_peak": flops / matmul_seconds / peak,
-        "shape_rate_over_peak": {name: matmul_rate(*shape, 10) / peak for name, shape in shapes.items()},
+        "shape_rate_over_peak": {
+            name: statistics.median(matmul_flops_per_second(shape=shape, repeats=10)) / peak
+            for name, shape in shapes.items()
+        },
         "matmul_flops_per_second": peak,
     }
 

@@ -259,14 +259,18 @@ def analytic_flops(hidden: int, batch: int = 64, t: int = 16, horizon: int = 60,
     return 3.0 * forward
 
 
-def matmul_flops_per_second(size: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32) -> list[float]:
-    a, b = torch.randn(size, size, dtype=dtype), torch.randn(size, size, dtype=dtype)
+def matmul_flops_per_second(
+    size: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32, shape: tuple[int, int, int] | None = None
+) -> list[float]:
+    """FLOP/s of a size^2 by size^2 product (or (m x k) by (k x n) for shape = (m, k, n)), per repetition."""
+    m, k, n = shape or (size, size, size)
+    a, b = torch.randn(m, k, dtype=dtype), torch.randn(k, n, dtype=dtype)
     a @ b  # warm-up
     out = []
     for _ in range(repeats):
         start = time.perf_counter()
         a @ b
-        out.append(2 * size**3 / (time.perf_counter() - start))
+        out.append(2 * m * k * n / (time.perf_counter() - start))
     return out
 
 
