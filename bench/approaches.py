@@ -12,6 +12,9 @@ batch 64, 16 -> 60 frames), side by side in one process, each the median of repe
   `Skeleton.forward_kinematics_rotmat`; forward and backward of L_rot + L_skl.
 - gru_encoder_hoisted: a GRU encoder written out (input projections of all frames in one
   matmul, then compiled chunks of 10 recurrent steps) against nn.GRU; forward and backward.
+- decode_chunk_lengths: the compile and the step rate for decoder chunks of 5 and of 10 steps
+  (model.decode_chunk), each in a fresh process with an empty inductor cache, as a run's
+  first step on a fresh machine; the wall time of 1500 steps follows from the two.
 
 At the paper configuration (GRUs of 1024), where the utilisation target is set:
 
@@ -32,9 +35,15 @@ They stay here so that their figures can be re-measured.
 
 from __future__ import annotations
 
+import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -353,6 +362,40 @@ def gru_forms_side_by_side(hidden: int, steps: int, repeats: int) -> dict:
     return figures
 
 
+def chunk_cold_start(chunk: int, iterations: int = 20, repeats: int = 3) -> dict:
+    """In this process (meant to be fresh, with an empty inductor cache): the first compiled
+    cpu_small step with decoder chunks of `chunk` steps, then the step rate."""
+    data = random_batch(64)
+    torch.manual_seed(0)
+    model = build_model(128, compiled=True, decode_chunk=chunk)
+    step = plain_step_function(model, p_tf=0.0)  # free-running, as most of a cpu_small run
+    start = time.perf_counter()
+    step(data)
+    first = time.perf_counter() - start
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(iterations):
+            step(data)
+        rates.append(iterations / (time.perf_counter() - start))
+    return {"first_step_seconds": first, "iterations_per_second": summary(rates)}
+
+
+def decode_chunk_lengths(chunks: tuple[int, ...] = (5, 10), steps: int = 1500) -> dict:
+    """chunk_cold_start for each chunk length, each in a fresh process with an empty cache."""
+    result: dict[str, Any] = {}
+    for chunk in chunks:
+        with tempfile.TemporaryDirectory(prefix="bench-chunk-") as cache:
+            env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache}
+            command = [sys.executable, str(Path(__file__)), "--chunk-cold-start", str(chunk)]
+            done = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+        figures = json.loads(done.stdout.strip().splitlines()[-1])
+        rate = figures["iterations_per_second"]["median"]
+        figures[f"seconds_for_{steps}_steps"] = figures["first_step_seconds"] + steps / rate
+        result[f"chunk_{chunk}"] = figures
+    return result
+
+
 def bench_approaches(args) -> dict:
     batch = random_batch(64)
     repeats = max(args.repeats, 5)
@@ -367,5 +410,13 @@ def bench_approaches(args) -> dict:
             "gru_encoder_hoisted": gru_encoder_hoisted(repeats),
             "profile_compiled_paper": profile_compiled_paper(args.repeats),
             "gru_one_weight_gradient": gru_one_weight_gradient(max(args.repeats, 9)),
+            "decode_chunk_lengths": decode_chunk_lengths(),
         }
     }
+
+
+if __name__ == "__main__":  # python bench/approaches.py --chunk-cold-start N (decode_chunk_lengths' processes)
+    if sys.argv[1:2] != ["--chunk-cold-start"] or len(sys.argv) != 3:
+        sys.exit("usage: python bench/approaches.py --chunk-cold-start N")
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", torch.get_num_threads())))
+    print(json.dumps(chunk_cold_start(int(sys.argv[2]))))

@@ -219,8 +219,8 @@ def bench_eval(args) -> dict:
 # ------------------------------------------------------------------------ training
 
 
-def build_model(hidden_size: int, compiled: bool = False):
-    from stochmotion.model import Backbone
+def build_model(hidden_size: int, compiled: bool = False, decode_chunk: int | None = None):
+    from stochmotion.model import DECODE_CHUNK, Backbone
 
     conditioning = {"_target_": "stochmotion.mixmatch.MixAndMatch", "alpha": 0.5}
     return Backbone(
@@ -229,6 +229,7 @@ def build_model(hidden_size: int, compiled: bool = False):
         n_predicted=60,
         hidden_size=hidden_size,
         compile=compiled,
+        decode_chunk=decode_chunk or DECODE_CHUNK,
         kl_annealing={"steepness": 0.01, "midpoint": 100},
         curriculum={"start_step": 0, "end_step": 100},
     )
