@@ -50,6 +50,8 @@ import torch
 from run import (  # bench/run.py (bench/ is on the path)
     analytic_flops,
     build_model,
+    first_step_seconds,
+    iterations_per_second,
     matmul_flops_per_second,
     plain_step_function,
     random_batch,
@@ -369,15 +371,8 @@ def chunk_cold_start(chunk: int, iterations: int = 20, repeats: int = 3) -> dict
     torch.manual_seed(0)
     model = build_model(128, compiled=True, decode_chunk=chunk)
     step = plain_step_function(model, p_tf=0.0)  # free-running, as most of a cpu_small run
-    start = time.perf_counter()
-    step(data)
-    first = time.perf_counter() - start
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(iterations):
-            step(data)
-        rates.append(iterations / (time.perf_counter() - start))
+    first = first_step_seconds(step, data)
+    rates = [iterations_per_second(step, data, iterations) for _ in range(repeats)]
     return {"first_step_seconds": first, "iterations_per_second": summary(rates)}
 
 

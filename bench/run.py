@@ -170,8 +170,8 @@ def bench_data(args) -> dict:
     return {"prep_seconds": with_target("prep_seconds", prep), "reload_seconds": with_target("reload_seconds", reload)}
 
 
-def run_command(command: list[str]) -> None:
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+def run_command(command: list[str], env: dict[str, str] | None = None) -> None:
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, env=env)
     if result.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed:\n{result.stderr[-3000:]}")
 
@@ -512,8 +512,9 @@ def bench_sampling(args) -> dict:
 # ------------------------------------------------------------------------ whole runs
 
 
-def train_run(archive: Path, run: Path, overrides: list[str]) -> tuple[float, dict]:
-    """Wall time and metrics.json of one `python train.py experiment=cpu_small` run on Human3.6M."""
+def train_run(archive: Path, run: Path, overrides: list[str], inductor_cache: Path) -> tuple[float, dict]:
+    """Wall time and metrics.json of one `python train.py experiment=cpu_small` run on Human3.6M,
+    compiling into (or loading from) `inductor_cache`."""
     command = [
         sys.executable,
         "train.py",
@@ -526,7 +527,7 @@ def train_run(archive: Path, run: Path, overrides: list[str]) -> tuple[float, di
     ]
     print("[bench] " + " ".join(command), flush=True)
     start = time.perf_counter()
-    run_command(command)
+    run_command(command, env={**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(inductor_cache)})
     return time.perf_counter() - start, json.loads((run / "metrics.json").read_text())
 
 
@@ -538,18 +539,13 @@ def bench_runs(args) -> dict:
     if not archive.is_file():
         return {"runs_skipped": f"{archive} not found"}
     scratch = Path(tempfile.mkdtemp(prefix="bench-runs-"))
-    env_cache = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
-    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(scratch / "inductor")  # a cold compile, as on a fresh machine
+    cache = scratch / "inductor"  # empty: a cold compile, as on a fresh machine
     try:
-        eager_s, eager = train_run(archive, scratch / "eager", ["model.compile=false"])
-        compiled_s, compiled = train_run(archive, scratch / "compiled", ["model.compile=true"])
-        warm_s, warm = train_run(archive, scratch / "compiled_warm", ["model.compile=true"])
+        eager_s, eager = train_run(archive, scratch / "eager", ["model.compile=false"], cache)
+        compiled_s, compiled = train_run(archive, scratch / "compiled", ["model.compile=true"], cache)
+        warm_s, warm = train_run(archive, scratch / "compiled_warm", ["model.compile=true"], cache)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-        if env_cache is None:
-            os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
-        else:
-            os.environ["TORCHINDUCTOR_CACHE_DIR"] = env_cache
     return {
         "cpu_small_run_seconds_eager": eager_s,
         "cpu_small_run_seconds_compiled": compiled_s,
@@ -573,7 +569,7 @@ PRECISION_RUNS = {  # name: overrides of a 500-step cpu_small run (10 epochs of 
 BF16_TARGET = 0.03
 
 
-def kept_run(archive: Path, run: Path, overrides: list[str], commit: str) -> dict:
+def kept_run(archive: Path, run: Path, overrides: list[str], commit: str, inductor_cache: Path) -> dict:
     """metrics.json of a run in `run` finished by this commit's code, or of a new one.
 
     A run left unfinished is started again; a tree with uncommitted changes reuses nothing.
@@ -583,7 +579,7 @@ def kept_run(archive: Path, run: Path, overrides: list[str], commit: str) -> dic
         print(f"[bench] reusing {run}", flush=True)
         return json.loads(metrics.read_text())
     shutil.rmtree(run, ignore_errors=True)
-    finished = train_run(archive, run, overrides)[1]
+    finished = train_run(archive, run, overrides, inductor_cache)[1]
     stamp.write_text(commit)
     return finished
 
@@ -607,25 +603,17 @@ def bench_precision(args) -> dict:
     if not archive.is_file():
         return {"precision_skipped": f"{archive} not found"}
     work = Path(args.work_dir) / "precision"
-    env_cache = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
-    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(work / "inductor")  # compile times are not measured here
+    cache = work / "inductor"  # kept: compile times are not measured here
     seeds, commit = args.precision_seeds, git_commit()
     runs: dict[int, dict] = {}
-    try:
-        for seed in seeds:
-            runs[seed] = {}
-            for name, overrides in PRECISION_RUNS.items():
-                metrics = kept_run(archive, work / f"seed{seed}" / name, [*overrides, f"seed={seed}"], commit)
-                if metrics["global_step"] != 500:
-                    raise RuntimeError(
-                        f"{work / f'seed{seed}' / name} stopped at step {metrics['global_step']}, not 500"
-                    )
-                runs[seed][name] = metrics["val/elbo"]
-    finally:
-        if env_cache is None:
-            os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
-        else:
-            os.environ["TORCHINDUCTOR_CACHE_DIR"] = env_cache
+    for seed in seeds:
+        runs[seed] = {}
+        for name, overrides in PRECISION_RUNS.items():
+            run = work / f"seed{seed}" / name
+            metrics = kept_run(archive, run, [*overrides, f"seed={seed}"], commit, cache)
+            if metrics["global_step"] != 500:
+                raise RuntimeError(f"{run} stopped at step {metrics['global_step']}, not 500")
+            runs[seed][name] = metrics["val/elbo"]
     return {
         "bf16_val_elbo_rel_diff": on_every_seed(paired_rel_diffs(runs, seeds, "bf16", "fp32"), BF16_TARGET),
         "fp32_paths_val_elbo_rel_diff": paired_rel_diffs(runs, seeds, "fp32_eager", "fp32"),

@@ -71,14 +71,14 @@ def test_a_kept_run_is_reused_only_when_this_clean_commit_finished_it(tmp_path, 
         (run / "bench_commit").write_text(stamp)
     trained = []
 
-    def train_run(archive, directory, overrides):
+    def train_run(archive, directory, overrides, inductor_cache):
         trained.append(overrides)
         directory.mkdir(parents=True)
         (directory / "metrics.json").write_text(json.dumps({"global_step": 500, "val/elbo": 2.0}))
         return 0.0, {"global_step": 500, "val/elbo": 2.0}
 
     monkeypatch.setattr(bench, "train_run", train_run)
-    metrics = bench.kept_run(tmp_path / "h3.6m.zip", run, ["seed=0"], commit)
+    metrics = bench.kept_run(tmp_path / "h3.6m.zip", run, ["seed=0"], commit, tmp_path / "inductor")
     assert metrics["val/elbo"] == (1.0 if reused else 2.0)
     assert trained == ([] if reused else [["seed=0"]])
     assert (run / "bench_commit").read_text() == (stamp if reused else commit)
