@@ -263,3 +263,30 @@ def test_make_reproduce_cpu_long_trains_both_methods_unless_told_otherwise():
     assert "--methods yan,mixmatch " in dry() and "--out reports/cpu_long " in dry()
     assert "--methods yan,walker " in dry("METHODS=yan,walker")
     assert "--settings cpu_long --out reports/cpu_long/cpu_long" in dry("SETTINGS=cpu_long")
+
+
+def test_train_only_trains_and_leaves_evaluation_and_report_to_a_later_invocation(tmp_path, capsys):
+    args = ["--scale", "smoke", "--dataset", "h36m", "--methods", "yan,none", "--runs", str(tmp_path / "runs")]
+    assert reproduce.main([*args, "--out", str(tmp_path / "out"), "--dry-run", "--train-only"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert len([line for line in printed if " train.py " in line]) == 2
+    assert not [line for line in printed if "evaluate.py" in line or "stochmotion.reports " in line]
+    assert reproduce.main([*args, "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert [line for line in printed if "evaluate.py run_dir=" in line] and any(
+        "stochmotion.reports " in line for line in printed
+    )
+
+
+def test_a_record_names_the_versions_that_made_it(tmp_path):
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    facts = reproduce.machine()
+    assert facts["versions"]["torch"] and facts["versions"]["lightning"] and facts["versions"]["hydra-core"]
+    entry = {"invocation": "a", "event": "start", "command": "x", "started": "t", "git": {}, "machine": facts}
+    (runs / reproduce.LOG_FILE).write_text(json.dumps(entry) + "\n")
+    json_path, md_path = reproduce.write_record(runs, tmp_path / "out")
+    text = md_path.read_text()
+    for package in ("torch", "lightning", "hydra-core", "torchmetrics"):
+        assert f"{package} {facts['versions'][package]}" in text
+    assert json.loads(json_path.read_text())["invocations"][0]["machine"]["versions"] == facts["versions"]

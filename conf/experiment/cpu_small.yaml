@@ -1,8 +1,9 @@
 # @package _global_
-# A scaled setting that trains on real Human3.6M in at most 10 minutes on 2 CPU cores:
+# A scaled setting that trains on real Human3.6M in about 6-12 minutes on 2 CPU cores:
 # 128-unit GRUs (paper: 1024), batch 64, the paper's 16 -> 60 frames at 25 Hz,
 # 30 epochs of 50 iterations = 1500 iterations (paper: 100K), 640 validation windows;
-# schedules shortened to match. max_time stops it cleanly at 9 minutes of training whatever the machine.
+# schedules shortened to match. No time limit: every run has its 1500 iterations, whatever the machine
+# and its load (a clock-bound stop would make runs of different seeds or machines differ in length).
 # python train.py experiment=cpu_small conditioning=mixmatch
 defaults:
   - override /data: h36m
@@ -28,7 +29,7 @@ model:
 
 trainer:
   max_epochs: 30
-  max_time: "00:00:09:00"
+  max_time: null
   log_every_n_steps: 10
 
 callbacks:

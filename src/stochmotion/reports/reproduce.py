@@ -25,7 +25,9 @@ Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` 
 `RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. An
 interrupted training run continues from its last.ckpt (`train.py resume=`); one that left no
 checkpoint is moved aside (`<dir>.attempt-<time>`) and started again. A failed step is
-recorded and the others go on; the exit status is non-zero if any failed.
+recorded and the others go on; the exit status is non-zero if any failed. `--train-only` trains
+and stops (no baseline, evaluation, curve or report): the runs of a long plan can train while the
+evaluation is still being settled, and a later invocation without it evaluates and reports them.
 
 Record: `RUNS/reproduction_log.jsonl` gets a line per invocation and per step (command, exit
 status, wall time), across all invocations; from it `OUT/reproduction.json` and
@@ -107,6 +109,22 @@ def git_state() -> dict:
     return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
 
 
+VERSIONED = ("torch", "lightning", "hydra-core", "omegaconf", "torchmetrics", "numpy")  # named in every record
+
+
+def versions() -> dict[str, str | None]:
+    """The installed versions of the packages whose behaviour a result depends on (None: not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    found: dict[str, str | None] = {}
+    for package in VERSIONED:
+        try:
+            found[package] = version(package)
+        except PackageNotFoundError:
+            found[package] = None
+    return found
+
+
 def machine() -> dict:
     """CPU model, cores, memory and software versions of this machine."""
     import torch
@@ -118,6 +136,7 @@ def machine() -> dict:
         "torch": torch.__version__,
         "cpu_count": os.cpu_count(),
         "torch_threads": torch.get_num_threads(),
+        "versions": versions(),
     }
     for path, key, field in (("/proc/cpuinfo", "cpu", "model name"), ("/proc/meminfo", "memory", "MemTotal")):
         try:
@@ -148,8 +167,10 @@ class Reproduction:
         report_args: tuple = (),
         curves_on: tuple = ("h36m",),
         jobs: int = 1,
+        train_only: bool = False,
     ):
         self.scale, self.runs, self.out, self.seed = scale, runs, out, seed
+        self.train_only = train_only  # train the runs, evaluate and report nothing (a later invocation does)
         self.jobs = max(1, jobs)
         self._log_lock = threading.Lock()
         self.sources = sources or {}
@@ -278,19 +299,19 @@ class Reproduction:
             self.quality_curves(dataset, method, setting)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
-        for baseline in baselines():
+        for baseline in () if self.train_only else baselines():
             self.baseline(dataset, baseline)
         runs = [(setting, method) for setting in self.settings() for method in methods]
         if self.jobs == 1:
             for setting, method in runs:
-                if self.train(dataset, method, setting) or self.dry_run:
+                if (self.train(dataset, method, setting) or self.dry_run) and not self.train_only:
                     self.after_training(dataset, method, setting)
             return
         env = thread_env(self.jobs)  # N trainings at a time, each with its share of the cores
         with ThreadPoolExecutor(max_workers=self.jobs) as pool:
             trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env), runs))
         for (setting, method), done in zip(runs, trained):
-            if done or self.dry_run:
+            if (done or self.dry_run) and not self.train_only:
                 self.after_training(dataset, method, setting)
 
     # -- record
@@ -399,7 +420,9 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
     lines += ["", "## Machine", ""]
     for described in sorted(machines):
         facts = json.loads(described) or {}
+        packages = facts.pop("versions", None) or {}
         lines.append("- " + ", ".join(f"{k}: {v}" for k, v in facts.items()))
+        lines.append("  - versions: " + (", ".join(f"{k} {v}" for k, v in packages.items()) or "not recorded"))
     lines += [
         "",
         "## Wall times (minutes)",
@@ -467,6 +490,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--jobs", type=int, default=1, help="training runs at a time, the cores shared out (default 1)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands without running them")
+    parser.add_argument(
+        "--train-only",
+        action="store_true",
+        help="train the runs and stop: no baseline, evaluation, curve or report (a later invocation does them)",
+    )
     args = parser.parse_args(argv)
     methods = tuple(m for m in args.methods.split(",") if m)
     unknown = sorted(set(methods) - set(known))
@@ -505,6 +533,7 @@ def main(argv: list[str] | None = None) -> int:
         report_args,
         tuple(args.curves_on.split(",")),
         args.jobs,
+        args.train_only,
     )
     started = time.time()
     command = shlex.join(
@@ -520,11 +549,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     for dataset in DATASETS if args.dataset == "all" else (args.dataset,):
         reproduction.dataset(dataset, methods)
-    if not args.dry_run:
+    reports = not (args.dry_run or args.train_only)
+    if reports:
         write_record(runs, out)  # so that the report's index links it; rewritten below with the report's time
-    reproduction.report()
+    if not args.train_only:
+        reproduction.report()
     reproduction.log(event="end", wall_s=round(time.time() - started, 1))
-    if not args.dry_run:
+    if reports:
         write_record(runs, out)
     for failure in reproduction.failures:
         print(f"failed: {failure}", file=sys.stderr)
