@@ -24,17 +24,46 @@ REPRODUCE_SCALE ?= cpu_small
 # reproduce-cpu covers both datasets unless DATASET is given on the command line or environment.
 REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
-.PHONY: install train test data tables bench gpu-wheelhouse lint format clean
+.PHONY: install constraints train test data tables bench gpu-wheelhouse lint format clean
 .PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
+
+# Pinned versions: constraints/py<X.Y>.txt holds the exact versions CI passed with for that Python;
+# `make install` uses it when it exists. LATEST=1 installs the newest versions pyproject.toml
+# allows instead (then run `make test`, and `make constraints` to pin what passed).
+PYVER := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+CONSTRAINTS ?= constraints/py$(PYVER).txt
+LATEST ?=
+PINNED := $(if $(LATEST),,$(wildcard $(CONSTRAINTS)))
+PIP_PINNED := $(if $(PINNED),-c $(PINNED))
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The project is built with the environment's own setuptools (pinned too), not a fresh download.
+$(STAMP): pyproject.toml $(PINNED)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet '$(TORCH)'
-	$(PY) -m pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+	@echo "installing $(if $(PINNED),the versions pinned in $(PINNED),the latest versions pyproject.toml allows$(if $(LATEST),, (no $(CONSTRAINTS))))"
+	$(PY) -m pip install --quiet --upgrade pip $(PIP_PINNED)
+	$(PY) -m pip install --quiet '$(TORCH)' 'setuptools>=77' $(PIP_PINNED)
+	$(PY) -m pip install --quiet --no-build-isolation -e '.[dev]' $(PIP_PINNED)
+	echo "$(if $(PINNED),pinned $(PINNED),latest)" > $(STAMP)  # tests/test_install.py reads which
+
+# make constraints: pin the versions of a fresh install of the latest allowed versions into
+# $(CONSTRAINTS). Run it when pyproject.toml's dependencies change or to move to newer releases,
+# then `make test` with them (CI runs the pinned set) and commit the file.
+FRESH := .cache/constraints-venv
+constraints:
+	rm -rf $(FRESH) && $(PYTHON) -m venv $(FRESH)
+	$(FRESH)/bin/python -m pip install --quiet --upgrade pip
+	$(FRESH)/bin/python -m pip install --quiet '$(TORCH)' 'setuptools>=77'
+	$(FRESH)/bin/python -m pip install --quiet --no-build-isolation -e '.[dev]'
+	mkdir -p $(dir $(CONSTRAINTS))
+	{ echo "# Exact versions of a fresh 'make install LATEST=1' on Python $(PYVER) ($$(uname -m)), made by"; \
+	  echo "# 'make constraints' on $$(date -u +%Y-%m-%d); 'make install' installs these. Regenerate when"; \
+	  echo "# pyproject.toml's dependencies change or to move to newer releases, then run 'make test'."; \
+	  $(FRESH)/bin/python -m pip freeze --all --exclude-editable | grep -v '^pip==' | sed -E 's/^([^=]+==[^+]+)[+].*/\1/'; } \
+	  > $(CONSTRAINTS)  # local labels dropped: torch==X pins a CPU or a CUDA build of X alike
+	rm -rf $(FRESH)
+	@echo "wrote $(CONSTRAINTS): run 'make install && make test' with it, then commit it"
 
 train: $(STAMP)
 	$(PY) train.py $(ARGS)
@@ -80,8 +109,11 @@ bench: $(STAMP)
 GPU_PYTHON_VERSION ?= 3.12
 gpu-wheelhouse: $(STAMP)
 	$(PY) -m pip download --no-deps --only-binary=:all: --python-version $(GPU_PYTHON_VERSION) --implementation cp \
-		--platform manylinux2014_x86_64 -d wheelhouse hydra-core==1.3.8 omegaconf==2.3.1 roma==1.8.0
-	$(PY) -m pip wheel --no-deps -w wheelhouse antlr4-python3-runtime==4.9.3
+		--platform manylinux2014_x86_64 -d wheelhouse $(call pinned,hydra-core omegaconf roma setuptools)
+	$(PY) -m pip wheel --no-deps -w wheelhouse $(call pinned,antlr4-python3-runtime)
+
+# $(call pinned,NAMES): NAME==VERSION of each name from the constraints (NAME alone if not pinned).
+pinned = $(foreach name,$(1),$(or $(shell grep -m1 -i '^$(name)==' $(CONSTRAINTS) 2>/dev/null),$(name)))
 
 # make lint: what CI checks besides the tests (and .pre-commit-config.yaml's hooks): the format,
 # ruff's rules and mypy's types. make format rewrites what the first two can fix.

@@ -1,7 +1,7 @@
 """Training speed on a GPU at the paper configuration and cpu_small, the variants of `make bench`.
 
     bash bench/gpu_check.sh            # on a machine with CUDA; about 5 minutes
-    python bench/gpu_check.py --device cpu --iterations 1 --variants eager   # a dry run of the code path
+    python bench/gpu_check.py --dry-run    # the code path on the CPU: one iteration per eager variant
 
 Trains Mix-and-Match (GRUs of 1024 and of 128, batch 64, 16 -> 60 frames) for a bounded
 number of iterations per variant and prints iterations per second: eager fp32, eager with
@@ -69,18 +69,36 @@ def run_variant(name: str, hidden: int, device: torch.device, iterations: int, w
     }
 
 
-def main() -> int:
+def measure(name: str, hidden: int, device: torch.device, iterations: int, warmup: int) -> dict:
+    """`run_variant`, or the error of a variant that the card or build does not support (not fatal)."""
+    try:
+        return run_variant(name, hidden, device, iterations, warmup)
+    except Exception as error:
+        return {"error": f"{type(error).__name__}: {str(error)[:500]}"}
+
+
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--device", default="cuda")
     parser.add_argument("--iterations", type=int, default=30)
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS))
     parser.add_argument("--sizes", nargs="*", default=list(SIZES), choices=list(SIZES))
-    parser.add_argument("--out", default="reports/gpu_check.json")
-    args = parser.parse_args()
+    parser.add_argument("--out", default=None, help="default reports/gpu_check.json (a dry run writes nothing)")
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="on the CPU at cpu_small, one iteration per variant; the compiled ones are listed, not run",
+    )
+    args = parser.parse_args(argv)
+    if args.dry_run:
+        args.device, args.iterations, args.warmup, args.sizes = "cpu", 1, 0, ["cpu_small"]
     device = torch.device(args.device)
     if device.type == "cuda" and not torch.cuda.is_available():
-        print("error: no CUDA device; run this on a GPU machine (or --device cpu for a dry run)", file=sys.stderr)
+        print(
+            "error: no CUDA device; run this on a GPU machine (or --dry-run for the code path on the CPU)",
+            file=sys.stderr,
+        )
         return 1
     result: dict[str, Any] = {
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
@@ -93,17 +111,20 @@ def main() -> int:
     for size in args.sizes:
         for name in args.variants:
             key = f"{size}_{name}"
-            try:
-                result["variants"][key] = run_variant(name, SIZES[size], device, args.iterations, args.warmup)
-            except Exception as error:  # a variant the card or build does not support is reported, not fatal
-                result["variants"][key] = {"error": f"{type(error).__name__}: {str(error)[:500]}"}
+            if args.dry_run and VARIANTS[name][0] is not None:
+                result["variants"][key] = {"skipped": "dry run: a compiled variant compiles for minutes on a CPU"}
+            else:
+                result["variants"][key] = measure(name, SIZES[size], device, args.iterations, args.warmup)
             print(f"{key:30s} {result['variants'][key]}", flush=True)
         eager = result["variants"].get(f"{size}_eager", {}).get("iterations_per_second")
         for name in args.variants:
             rate = result["variants"][f"{size}_{name}"].get("iterations_per_second")
             if eager and rate:
                 result["variants"][f"{size}_{name}"]["speedup_over_eager"] = rate / eager
-    out = Path(args.out)
+    if args.dry_run and args.out is None:
+        print("dry run: nothing written")
+        return 0
+    out = Path(args.out or "reports/gpu_check.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))
     print(f"wrote {out}")

@@ -64,6 +64,7 @@ from typing import Any
 import torch
 
 from stochmotion.files import write_text_atomically
+from stochmotion.project import versions
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"prep_seconds": 60.0, "reload_seconds": 2.0, "eval_seconds_cpu_small": 600.0}
@@ -92,6 +93,9 @@ def machine() -> dict:
         "torch_threads": torch.get_num_threads(),
         "python": platform.python_version(),
         "platform": platform.platform(),
+        "versions": versions(),
+        # What else ran: the 1-minute load average when the section started (2.0 on 2 cores: both busy).
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
 
 
@@ -691,9 +695,10 @@ def main() -> None:
     figures: dict[str, Any] = {}  # this invocation's
     provenance: dict[str, dict] = {}
     result: dict[str, Any] = {}
-    here, commit = machine(), git_commit()
+    commit = git_commit()
     for name in args.only:
         print(f"[bench] {name} ...", flush=True)
+        here = machine()  # each section's own load average
         started = time.perf_counter()
         figures.update(SECTIONS[name](args))
         provenance[name] = {

@@ -50,3 +50,20 @@ def default_literature() -> Path:
 
 def _candidate_root() -> Path:
     return Path(os.environ.get(ROOT_VARIABLE) or Path.cwd()).absolute()
+
+
+# The packages whose versions every record of a result names (reproductions, benchmarks, sanity rows).
+VERSIONED = ("torch", "lightning", "hydra-core", "omegaconf", "torchmetrics", "numpy")
+
+
+def versions() -> dict[str, str | None]:
+    """The installed versions of the packages whose behaviour a result depends on (None: not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    found: dict[str, str | None] = {}
+    for package in VERSIONED:
+        try:
+            found[package] = version(package)
+        except PackageNotFoundError:
+            found[package] = None
+    return found

@@ -57,7 +57,7 @@ from pathlib import Path
 
 from stochmotion import methods as registry
 from stochmotion.files import shown, shown_in
-from stochmotion.project import project_root
+from stochmotion.project import project_root, versions
 from stochmotion.reports.sweeps import (
     SCALES,
     Scale,
@@ -107,22 +107,6 @@ def git_state() -> dict:
     # Porcelain lines are "XY path": the status columns may start with a space.
     changed = [line[3:] for line in git("status", "--porcelain").splitlines() if line.strip()]
     return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
-
-
-VERSIONED = ("torch", "lightning", "hydra-core", "omegaconf", "torchmetrics", "numpy")  # named in every record
-
-
-def versions() -> dict[str, str | None]:
-    """The installed versions of the packages whose behaviour a result depends on (None: not installed)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    found: dict[str, str | None] = {}
-    for package in VERSIONED:
-        try:
-            found[package] = version(package)
-        except PackageNotFoundError:
-            found[package] = None
-    return found
 
 
 def machine() -> dict:
