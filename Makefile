@@ -76,10 +76,12 @@ test: $(STAMP)
 data: $(STAMP)
 	$(PY) -m stochmotion.data prepare --dataset $(DATASET) --source $(SOURCE) --cache-dir $(CACHE)
 
-# Tables 1-3 (Markdown, LaTeX, CSV), Figures 4-6 and the samples GIF from the runs below RUNS.
+# Tables 1-3 (Markdown, LaTeX, CSV), the claims' verdicts, Figures 4-6 and the samples GIF from the runs
+# below RUNS; then the README's verdict blocks from the committed reports' claims.csv.
 # Existing reports in OUT are kept unless FORCE=1.
 tables: $(STAMP)
 	$(PY) -m stochmotion.reports --runs $(RUNS) --out $(OUT) $(if $(FORCE),--force) $(ARGS)
+	$(PY) -m stochmotion.reports.claims --readme README.md
 
 # make sweep-table1 SCALE=cpu_small|paper JOBS=n LAUNCHER=local|slurm SEEDS=0,1,2 ARGS="overrides"
 sweep-table1 sweep-table23 sweep-fig56: $(STAMP)

@@ -8,8 +8,11 @@ defaults:
 
 # A training run directory (train.py's output) to evaluate; its own data config is used.
 run_dir: null
-# A checkpoint of that run (default: its best, else last).
+# A checkpoint of that run to evaluate; null: the one `checkpoint_choice` names.
 checkpoint: null
+# last: the model at the end of training (the paper's "at convergence"); best: the lowest val/elbo.
+# Every metric of the evaluation (a Table 1 row) comes from that one checkpoint.
+checkpoint_choice: last
 # Where the run's data lives now, if it moved (replaces the run's data.source).
 data_source: null
 
@@ -25,6 +28,8 @@ quality_n: 2000       # real and generated motions each (paper scale: 25000)
 quality_block_frames: null  # Quality's frame-disjoint blocks, frames (null: two windows, 2 (t + T))
 quality_seed: 0       # Quality: which block of each pair is real, the folds, the classifiers
 quality_folds: 5      # classifiers, each holding out one fold of the block pairs: every window held out once
+tr_kl_windows: 640    # Tr KL: the evaluated checkpoint's KL (no annealing weight) on this many training windows
+tr_kl_seed: 0         # ... drawn, with the model's own draws, from this seed
 
 # Replace an existing metrics.json / samples.npz instead of refusing.
 overwrite: false

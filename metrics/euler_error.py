@@ -83,7 +83,7 @@ class EulerAngleError(Metric):
         error = euler_error_per_frame(pred, target, reference)  # (W, T) or (W, K, T)
         if error.ndim == 3:
             best = error.mean(-1).argmin(-1)  # (W,)
-            error = error[torch.arange(error.shape[0]), best]
+            error = error[torch.arange(error.shape[0], device=error.device), best]
         self.error_sum += error.sum(0)
         self.windows += error.shape[0]
 

@@ -86,8 +86,15 @@ def test_a_deterministic_run_is_evaluated_with_the_same_schema(deterministic_run
     metrics = json.loads((run / "eval" / "metrics.json").read_text())
     assert (metrics["method"], metrics["dataset"]) == ("none", "synthetic")
     assert metrics["diversity"] == 0 and metrics["apd"] == 0
-    assert metrics["kl_test"] == 0 and metrics["kl_train_final"] == 0
-    assert metrics["elbo"] > 0 and metrics["latent_diversity"]["mean"] == 0
+    # No posterior: KL and Tr KL are N/A, not 0 (the training log's 0 is kept under its own key).
+    assert metrics["kl_test"] is None and metrics["kl_train"] is None and metrics["kl_train_log_last_epoch"] == 0
+    assert metrics["cell_status"] == {"kl_test": "N/A", "kl_train": "N/A"}
+    assert metrics["notes"]["kl_test"].startswith("N/A: none has no posterior")
+    assert metrics["elbo"] > 0 and metrics["elbo"] == metrics["reconstruction_test"]
+    assert metrics["latent_diversity"]["mean"] == 0
+    # One model per row: the model at the end of training, with the parameters sampling uses.
+    assert metrics["checkpoint_choice"] == "last" and metrics["checkpoint"] == str(run / "checkpoints" / "last.ckpt")
+    assert 0 < metrics["parameters_sampling"] < metrics["parameters_total"]  # the future encoder is not used
     samples = np.load(run / "eval" / "samples.npz")
     assert samples["pred_quat"].shape[:2] == (6, 4)
     assert np.array_equal(samples["pred_quat"][:, 0], samples["pred_quat"][:, -1])  # best of K = the prediction

@@ -135,7 +135,10 @@ def test_zero_velocity_gives_the_schema_with_zero_diversity(release_module):
         "n_conditions",
         "elbo",
         "kl_test",
-        "kl_train_final",
+        "kl_train",
+        "kl_train_log_last_epoch",
+        "parameters_sampling",
+        "cell_status",
         "diversity",
         "apd",
         "ade",
@@ -152,6 +155,8 @@ def test_zero_velocity_gives_the_schema_with_zero_diversity(release_module):
         assert key in metrics, key
     assert metrics["diversity"] == 0 and metrics["apd"] == 0
     assert metrics["elbo"] is None and "elbo" in metrics["notes"]
+    assert metrics["kl_train"] is None and metrics["notes"]["kl_train"] == "zero_velocity was not trained"
+    assert metrics["parameters_sampling"] is None and metrics["cell_status"] == {}
     assert metrics["mmade"] > 0 and metrics["mm_futures_per_condition"] >= 1
     # best of K equals the single prediction: every sample is the last observed pose
     assert np.allclose(samples["pred_quat"], samples["obs_quat"][:, None, -1:])

@@ -30,14 +30,17 @@ def write_conf(tmp_path: Path, kind: str, name: str, text: str) -> Path:
 
 
 def test_every_reader_takes_its_methods_from_conf():
-    schemes = methods.schemes(conf=CONF)
+    schemes = methods.schemes(conf=CONF, ablations=True)
     assert set(schemes) == {p.stem for p in (CONF / "conditioning").glob("*.yaml")}
+    variants = set(methods.ablations(conf=CONF))
+    assert variants and set(methods.schemes(conf=CONF)) == set(schemes) - variants  # named, not by default
+    assert {"yan_rank", "none_block", "barsoum_block", "barsoum_normal"} <= variants
     assert set(methods.baselines(conf=CONF)) == {p.stem for p in (CONF / "baseline").glob("*.yaml")}
     spec1, spec2, spec3 = table1_spec(), table2_spec(("walking",), ("80",)), table3_spec(("walking",), ("80",))
     assert spec1.rows == methods.rows_of("table1") and spec1.references == methods.references_of("table1")
     assert spec2.rows == methods.rows_of("table2") and spec3.rows == methods.rows_of("table3")
     # Table 3 mixes a baseline, the deterministic GRU and Mix-and-Match, in `order`.
-    assert spec3.rows == ("zero_velocity", "none", "mixmatch")
+    assert [m for m in spec3.rows if not methods.is_ablation(m)] == ["zero_velocity", "none", "mixmatch"]
     assert load_sweep("table1").methods == methods.schemes(["table1"])
     assert load_sweep("table23").methods == methods.schemes(["table2", "table3"])
     assert load_sweep("table23").baselines == ("zero_velocity",)

@@ -35,7 +35,7 @@ def eval_metrics(method: str, dataset: str, **values) -> dict:
         "inception_score": {"mean": 2.0, "std": 0.1},
         "elbo": 100.0,
         "kl_test": 3.0,
-        "kl_train_final": 2.5,
+        "kl_train": 2.5,
         "euler_error": {"walking": EULER},
         "notes": {},
     }
@@ -129,7 +129,9 @@ def test_cells_are_means_over_seeds_with_std_and_name_their_runs(runs, tmp_path)
     assert table.loc["mixmatch", "h36m/diversity/n"] == 3
     assert all(f"h36m_mixmatch_seed{s}" in table.loc["mixmatch", "sources"] for s in range(3))
     markdown = (tmp_path / "out" / "table1.md").read_text()
-    assert "| Mix-and-Match | 2.000 ± 1.000 |" in markdown and "## Setting: cpu_small" in markdown
+    assert "| Mix-and-Match | 2.000 ± 1.000 (3) |" in markdown and "## Setting: cpu_small" in markdown
+    assert table.loc["mixmatch", "h36m/diversity/values"] == "1.0;2.0;3.0"
+    assert table.loc["mixmatch", "h36m/diversity/seeds"] == "0;1;2"
     assert "h36m, seeds 0, 1, 2: " in markdown
 
 
@@ -224,7 +226,7 @@ def test_table1_takes_a_publication_s_numbers_beside_the_computed_rows(runs, tmp
     literature.write_text(
         "table,dataset,method,action,metric,value,citation,source_table,note\n"
         "table1,h36m,Mix-and-Match,,diversity,3.5,A. Author. The paper. 2020,Table 1,\n"
-        "table1,cmu,Mix-and-Match,,kl_train_final,1.25,A. Author. The paper. 2020,Table 1,\n"
+        "table1,cmu,Mix-and-Match,,kl_train,1.25,A. Author. The paper. 2020,Table 1,\n"
     )
     assert (
         main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)])
@@ -236,7 +238,7 @@ def test_table1_takes_a_publication_s_numbers_beside_the_computed_rows(runs, tmp
     assert reported["h36m/diversity"] == pytest.approx(3.5) and rows.loc["computed", "h36m/diversity"] == pytest.approx(
         2.0
     )
-    assert reported["cmu/kl_train_final"] == pytest.approx(1.25) and reported["h36m/quality/status"] == "not reported"
+    assert reported["cmu/kl_train"] == pytest.approx(1.25) and reported["h36m/quality/status"] == "not reported"
     markdown = (tmp_path / "out" / "table1.md").read_text()
     assert "(reported) [1] | 3.5 |" in markdown and "A. Author. The paper. 2020, Table 1" in markdown
 
@@ -331,7 +333,11 @@ def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_ze
         (e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e
         for e in read_entries(default_literature())
     }
-    paper = read_entries(PAPER_TABLES)
+    # The Tr KL column is `kl_train` here (measured at evaluation); the paper's file names it kl_train_final.
+    paper = [
+        {**e, "metric": "kl_train" if e["metric"] == "kl_train_final" else e["metric"]}
+        for e in read_entries(PAPER_TABLES)
+    ]
     assert len(paper) > 300 and len(ours) == len(paper)  # nothing else: the original row replaces the reprint
     for e in paper:
         if e["method"] == "Zero Velocity":  # the reprint of Martinez et al.'s row: the original stands in for it
@@ -430,10 +436,60 @@ def test_table1_shows_real_motion_and_zero_velocity_as_reference_rows(runs, tmp_
     assert table.loc["zero_velocity", "h36m/quality"] == pytest.approx(0.4)
     assert table.loc["real_motion", "cmu/quality/status"] == "missing"  # no CMU evaluation of it
     markdown = (tmp_path / "out" / "table1.md").read_text()
-    assert "| Real motion (reference) | 0.000 | 0.490 |" in markdown and "h36m_real_motion" in markdown
+    assert "| Real motion (reference) | 0.000 (1) | 0.490 (1) |" in markdown and "h36m_real_motion" in markdown
 
 
 def test_an_attempt_the_reproduction_moved_aside_is_not_a_result(tmp_path):
     fake_run(tmp_path, "mixmatch-seed0", "mixmatch", "h36m", 0)
     fake_run(tmp_path, "mixmatch-seed0.attempt-20261215-120000", "mixmatch", "h36m", 0)
     assert [r.path.name for r in collect(tmp_path)] == ["mixmatch-seed0"]
+
+
+def test_a_scheme_s_own_n_a_and_not_comparable_cells_say_so_with_the_values_in_a_note(tmp_path):
+    root = tmp_path / "runs"
+    per_step = "not comparable: the KL of walker is a sum over the 60 decoder steps; 13.3 summed, 0.221 per step"
+    for seed in (0, 1):
+        fake_run(
+            root,
+            f"walker{seed}",
+            "walker",
+            "h36m",
+            seed,
+            kl_test=None,
+            elbo=None,
+            cell_status={"kl_test": "not comparable", "elbo": "not comparable"},
+            notes={"kl_test": per_step, "elbo": "not comparable: see the KL"},
+        )
+        fake_run(
+            root,
+            f"barsoum{seed}",
+            "barsoum",
+            "h36m",
+            seed,
+            kl_test=None,
+            kl_train=None,
+            cell_status={"kl_test": "N/A", "kl_train": "N/A"},
+            notes={"kl_test": "N/A: barsoum has no posterior", "kl_train": "N/A: barsoum has no posterior"},
+            noise_weight_norms={"noise": 0.05 + seed * 0.01, "noise_initial": 0.11, "condition": 11.3},
+            checkpoint_choice="last",
+        )
+    assert main(["--runs", str(root), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    markdown = (tmp_path / "out" / "table1.md").read_text()
+    walker = markdown_cells(markdown, "Walker et al. (per-step noise)")
+    barsoum = markdown_cells(markdown, "Barsoum et al. (additive noise)")
+    assert walker["Human3.6M KL"].startswith("not comparable [") and walker["Human3.6M ELBO"].startswith("not comp")
+    assert barsoum["Human3.6M KL"].startswith("N/A [") and barsoum["Human3.6M Tr KL"].startswith("N/A [")
+    assert barsoum["Human3.6M Diversity"] == "1.000 ± 0.000 (2)"
+    assert per_step in markdown  # the per-step values, once for the seeds that share it
+    assert "||W|| (z -> h) 0.11 at initialisation, 0.055 at the evaluated checkpoint (mean over 2 seeds)" in markdown
+    assert "last.ckpt, the model at the end of training (2 runs)" in markdown
+    assert "(an evaluation from before the choice) (2 runs)" in markdown  # walker's metrics name no choice
+
+
+def test_an_ablation_has_a_row_only_where_it_was_run(runs, tmp_path):
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    assert "raw z in fixed slots" not in (tmp_path / "out" / "table1.md").read_text()
+    fake_run(runs, "h36m_yan_rank_seed0", "yan_rank", "h36m", 0)
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "again"), "--no-figures"]) == 0
+    row = markdown_cells((tmp_path / "again" / "table1.md").read_text(), "Yan et al., raw z in fixed slots (ablation)")
+    assert row["Human3.6M Diversity"] == "1.000 (1)"

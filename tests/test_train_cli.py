@@ -212,7 +212,7 @@ def test_configs_for_experiments_loggers_trainers_and_launchers(tmp_path):
     assert paper.trainer.gradient_clip_val > 0 and paper.data.dataset == "h36m"
     assert compose_train(tmp_path, "experiment=paper_cmu", tiny=False).data.dataset == "cmu"
     small = compose_train(tmp_path, "experiment=cpu_small", tiny=False)
-    assert small.data.dataset == "h36m" and small.trainer.max_time is not None
+    assert small.data.dataset == "h36m" and small.trainer.max_time is None  # every run trains its 1500 steps
     # cpu_long: the paper configuration's schedules scaled by the ratio of iterations.
     ratio = lambda cfg: cfg.trainer.max_steps / paper.trainer.max_steps  # noqa: E731
     steps_per_epoch = lambda cfg: cfg.data.windows_per_epoch // cfg.data.batch_size  # noqa: E731

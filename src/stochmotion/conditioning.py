@@ -61,6 +61,43 @@ def weight_norm(*weights: Tensor) -> float:
     return float(torch.sqrt(functools.reduce(operator.add, (w.detach().pow(2).sum() for w in weights))))
 
 
+class ResBlock2(nn.Module):
+    """Two-layer residual block L -> out: r = W_s v + W_2 relu(W_1 v) (Mix-and-Match's; SPEC 3.2)."""
+
+    def __init__(self, in_size: int, out_size: int):
+        super().__init__()
+        self.skip = nn.Linear(in_size, out_size)
+        self.hidden = nn.Linear(in_size, in_size)
+        self.out = nn.Linear(in_size, out_size)
+
+    def forward(self, v: Tensor) -> Tensor:  # (..., L) -> (..., out)
+        return self.skip(v) + self.out(torch.relu(self.hidden(v)))
+
+    def input_weights(self) -> list[Tensor]:
+        """The weight blocks that read v directly, each (out, L): column i acts on v[i]."""
+        return [self.skip.weight, self.hidden.weight]
+
+
+class CapacityBlock(nn.Module):
+    """Mix-and-Match's deterministic h -> h_z path, tanh(W_d ResBlock2(h) + b_d), as a block of its own.
+
+    The capacity ablation of the schemes that have no such block (the deterministic GRU,
+    Barsoum's; `capacity_block=true`), so that a difference from Mix-and-Match is not one of
+    size: 4 L^2 + 4 L parameters, Mix-and-Match's sampling path less its noise map g.
+    """
+
+    def __init__(self, size: int):
+        super().__init__()
+        self.resblock = ResBlock2(size, size)
+        self.decoder = nn.Sequential(nn.Linear(size, size), nn.Tanh())
+
+    def forward(self, h: Tensor) -> Tensor:  # (..., L) -> (..., L)
+        return self.decoder(self.resblock(h))
+
+
+KL_KINDS = ("latent", "per_step", "none")
+
+
 class Conditioning(nn.Module):
     """Base class of the conditioning schemes; the default hooks are the deterministic ones.
 
@@ -75,6 +112,10 @@ class Conditioning(nn.Module):
     # noise and the part of the index sets (SPEC 5).
     samples_index_sets: bool = False
     encodes_future: bool = False  # whether `posterior` reads h_future, the future encoder's output
+    # What the KL term is (SPEC 5, Table 1): "latent", of one latent per sequence (comparable across
+    # such schemes); "per_step", a sum over the decoder's steps of per-step latents (not comparable
+    # with one latent's); "none", no posterior at all (KL and Tr KL are N/A, not 0).
+    kl_kind: str = "none"
     # Under DDP the generator of the draws that every rank of a training step shares (Mix-and-Match's
     # index set: one mini-batch, one I), set by `stochmotion.training.callbacks.RNGState`; None: the global stream.
     shared_generator: torch.Generator | None = None
@@ -148,3 +189,13 @@ class Conditioning(nn.Module):
     def noise_weight_norms(self) -> dict[str, float]:
         """Norms of the weights acting on z ('noise') and on the condition ('condition') (SPEC 5)."""
         return {"noise": 0.0, "condition": float(self.hidden_size) ** 0.5}
+
+    def posterior_modules(self) -> list[nn.Module]:
+        """The scheme's modules that only the posterior (training, the ELBO) runs: not counted among
+        the parameters used at sampling (Table 1's parameter count)."""
+        return []
+
+    def diagnostics(self) -> dict[str, Tensor]:
+        """Values to log at every training step, as tensors on the model's device (no host
+        synchronisation; e.g. Barsoum's ||W||). Default: none."""
+        return {}

@@ -10,6 +10,8 @@ conf/baseline/; each says how reports show it in a `report:` block beside its `_
       rows: [table1, table2]      # tables with a computed row of it
       references: []              # tables with a reference row of it (Table 1: real motion)
       figures: [fig5, fig6]       # figures that draw it (fig4: the method whose samples are shown)
+      ablation: false             # true: a variant of a scheme (conf/conditioning/yan_rank.yaml),
+                                  # trained only when named and shown only where it has runs
 
 The block is for reports only: `strip_report` removes it before a config is instantiated, so
 the class never sees it. A sweep (sweeps/*.yaml) takes its `conditioning` axis from here through
@@ -31,7 +33,7 @@ from stochmotion.project import ProjectRootError, project_root
 REPORT_KEY = "report"
 SCHEME, BASELINE = "conditioning", "baseline"  # the conf/ folder each kind lives in
 DEFAULT_ORDER = 100
-FIELDS = {"label", "colour", "order", "rows", "references", "figures"}
+FIELDS = {"label", "colour", "order", "rows", "references", "figures", "ablation"}
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class Method:
     rows: tuple[str, ...] = ()
     references: tuple[str, ...] = ()
     figures: tuple[str, ...] = ()
+    ablation: bool = False
 
     def in_any(self, outputs: Iterable[str]) -> bool:
         """Whether a table or figure of `outputs` shows this method."""
@@ -80,7 +83,10 @@ def parse(name: str, kind: str, report: Mapping | None, path: Path | str) -> Met
     order = report.get("order", DEFAULT_ORDER)
     if not isinstance(order, int) or isinstance(order, bool):
         raise ValueError(f"{path}: `report.order` must be an integer, got {order!r}")
-    return Method(name, kind, str(report.get("label") or name), report.get("colour"), order, **lists)
+    ablation = report.get("ablation", False)
+    if not isinstance(ablation, bool):
+        raise ValueError(f"{path}: `report.ablation` must be true or false, got {ablation!r}")
+    return Method(name, kind, str(report.get("label") or name), report.get("colour"), order, **lists, ablation=ablation)
 
 
 def conf_dir() -> Path:
@@ -140,14 +146,27 @@ def drawn_in(figure: str, conf: Path | None = None) -> tuple[str, ...]:
     return _select(conf, lambda m: figure in m.figures)
 
 
-def _of_kind(kind: str, outputs: Iterable[str] | None, conf: Path | None) -> tuple[str, ...]:
+def _of_kind(kind: str, outputs: Iterable[str] | None, conf: Path | None, ablations: bool = False) -> tuple[str, ...]:
     shown = None if outputs is None else tuple(outputs)
-    return _select(conf, lambda m: m.kind == kind and (shown is None or m.in_any(shown)))
+    return _select(
+        conf, lambda m: m.kind == kind and (shown is None or m.in_any(shown)) and (ablations or not m.ablation)
+    )
 
 
-def schemes(outputs: Iterable[str] | None = None, conf: Path | None = None) -> tuple[str, ...]:
-    """Trained schemes shown in any of `outputs` (every scheme of conf/conditioning when None)."""
-    return _of_kind(SCHEME, outputs, conf)
+def schemes(outputs: Iterable[str] | None = None, conf: Path | None = None, ablations: bool = False) -> tuple[str, ...]:
+    """Trained schemes shown in any of `outputs` (every scheme of conf/conditioning when None);
+    the ablations among them only with `ablations`."""
+    return _of_kind(SCHEME, outputs, conf, ablations)
+
+
+def ablations(outputs: Iterable[str] | None = None, conf: Path | None = None) -> tuple[str, ...]:
+    """The ablation variants of conf/conditioning shown in any of `outputs`."""
+    return _select(conf, lambda m: m.kind == SCHEME and m.ablation and (outputs is None or m.in_any(tuple(outputs))))
+
+
+def is_ablation(name: str) -> bool:
+    method = _lookup(name)
+    return bool(method and method.ablation)
 
 
 def baselines(outputs: Iterable[str] | None = None, conf: Path | None = None) -> tuple[str, ...]:

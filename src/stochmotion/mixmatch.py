@@ -28,6 +28,7 @@ from torch import Tensor, nn
 from stochmotion.conditioning import (
     Conditioning,
     ConditioningOutput,
+    ResBlock2,
     gaussian_kl,
     reparameterise,
     resample,
@@ -35,23 +36,7 @@ from stochmotion.conditioning import (
 )
 
 PLACEMENTS = ("position", "rank")
-
-
-class ResBlock2(nn.Module):
-    """Two-layer residual block L -> out: r = W_s v + W_2 relu(W_1 v) (out = L, or n for rank placement)."""
-
-    def __init__(self, in_size: int, out_size: int):
-        super().__init__()
-        self.skip = nn.Linear(in_size, out_size)
-        self.hidden = nn.Linear(in_size, in_size)
-        self.out = nn.Linear(in_size, out_size)
-
-    def forward(self, v: Tensor) -> Tensor:  # (..., L) -> (..., out)
-        return self.skip(v) + self.out(torch.relu(self.hidden(v)))
-
-    def input_weights(self) -> list[Tensor]:
-        """The weight blocks that read v directly, each (out, L): column i acts on v[i]."""
-        return [self.skip.weight, self.hidden.weight]
+NORM_DRAWS = 256  # draws of z over which the noise-weight norm through g's gate is averaged
 
 
 class MixAndMatch(Conditioning):
@@ -72,6 +57,7 @@ class MixAndMatch(Conditioning):
 
     samples_index_sets = True  # evaluation may split diversity into noise vs index parts
     encodes_future = True  # the posterior reads h_future
+    kl_kind = "latent"  # one latent z per sequence
     c: Tensor  # the curriculum's c, a buffer (register_buffer)
 
     def __init__(
@@ -110,6 +96,9 @@ class MixAndMatch(Conditioning):
             self.resblock = ResBlock2(size, n)  # v (L) -> r (n), written into I by rank
         self.decoder = nn.Sequential(nn.Linear(size, size), nn.Tanh())  # VAE decoder: w -> h_z
         self.register_buffer("c", torch.zeros((), dtype=torch.long))
+        # c as the host last set it (`set_variation`), so that logging it (`schedule_state`) reads
+        # nothing back from the device; None once a state dict has loaded the buffer.
+        self.host_c: int | None = 0
         self.last_indices: Tensor | None = None  # the I of the last training forward pass
 
     @classmethod
@@ -138,7 +127,7 @@ class MixAndMatch(Conditioning):
         shape = () if n_sets is None else (n_sets,)
         scores = torch.rand(*shape, size, device=self.c.device, generator=generator)  # the lowest n scores form I
         rank_in_i0 = torch.rand(*shape, n, device=self.c.device, generator=generator).argsort(-1).argsort(-1)
-        keep = rank_in_i0 < n - int(self.c)  # n - c random members of I0 stay in I
+        keep = rank_in_i0 < n - self.c  # n - c random members of I0 stay in I (c read on the device)
         scores[..., :n] = torch.where(keep, torch.full_like(scores[..., :n], -1.0), scores[..., :n])
         order = scores.argsort(-1)
         return order[..., :n].sort(-1).values, order[..., n:].sort(-1).values
@@ -192,29 +181,41 @@ class MixAndMatch(Conditioning):
         h = h_t.unsqueeze(1).expand(b, k, size)  # (B, K, L)
         return self.decode(h, z.expand(b, k, -1), indices, complement)
 
+    def posterior_modules(self) -> list[nn.Module]:
+        return [self.encoder]  # q(z | u): training and the ELBO only
+
     # --- schedule and diagnostics -----------------------------------------------------
     def set_variation(self, fraction: float) -> None:
-        self.c.fill_(round(fraction * self.n_sampled))
+        self.host_c = round(fraction * self.n_sampled)
+        self.c.fill_(self.host_c)
 
     def schedule_state(self) -> dict[str, float]:
-        return {"curriculum_c": float(self.c)}
+        if self.host_c is None:  # after a load: the buffer is read once, not at every step
+            self.host_c = int(self.c)
+        return {"curriculum_c": float(self.host_c)}
+
+    def _load_from_state_dict(self, *args, **kwargs) -> None:
+        super()._load_from_state_dict(*args, **kwargs)
+        self.host_c = None  # the loaded buffer holds c now
 
     def in_final_form(self) -> bool:
         """Fully random index sets: before that, the model is partly the fixed-index one (Yan's)."""
         return int(self.c) == self.n_sampled
 
-    def noise_weight_norms(self, indices: Tensor | None = None) -> dict[str, float]:
+    def noise_weight_norms(self, indices: Tensor | None = None, draws: int = NORM_DRAWS) -> dict[str, float]:
         """Norms of the weights acting on z ('noise') and on h_t ('condition') at ResBlock2's input.
 
-        ResBlock2 reads v through two weight blocks (skip and hidden layer); the
-        condition norm is that of their columns at I, where v holds h_t. Rank
-        placement: v holds z itself at I', so the noise norm is that of the
-        columns at I'. Position placement: v holds g(z) at I', so the weights
-        acting on z are the products W[:, I'] W_g[I', :] (the linear map from z
-        to ResBlock2's pre-activations when g's ReLU passes everything; it only
-        ever shrinks it), and the noise norm is theirs. With the canonical I0 by
-        default: exact for a fixed-index scheme; for Mix-and-Match, whose units
-        carry z or h_t by turns, one index set's snapshot.
+        ResBlock2 reads v through two weight blocks (skip and hidden layer); the condition
+        norm is that of their columns at I, where v holds h_t: the Jacobian of ResBlock2's
+        first pre-activations with respect to h_t's part. Rank placement: v holds z itself at
+        I', so the noise norm is that of the columns at I'. Position placement: v holds
+        g(z) = relu(W_g z + b_g) at I', whose Jacobian with respect to z is
+        W[:, I'] D(z) W_g[I', :] with D(z) = diag(1[(W_g z + b_g)_{I'} > 0]): g's weights and its
+        bias (through the gate) both count, so a z that g switches off shows as a small norm.
+        The noise norm is the root mean square of that Jacobian's Frobenius norm over `draws`
+        seeded draws z ~ N(0, I) (the prior; SPEC 5); 'noise_linear' keeps the gate-free
+        W[:, I'] W_g[I', :]. With the canonical I0 by default: exact for a fixed-index scheme
+        (Yan's); for Mix-and-Match, whose units carry z or h_t by turns, one index set's snapshot.
         """
         if indices is None:
             indices, complement = self.canonical_indices()
@@ -223,14 +224,21 @@ class MixAndMatch(Conditioning):
             mask[indices] = False
             complement = mask.nonzero().squeeze(-1)
         weights = self.resblock.input_weights()
+        condition = weight_norm(*(w[:, indices] for w in weights))
         if self.latent_map is None:
-            noise = [w[:, complement] for w in weights]
-        else:
-            g = self.latent_map[0]
-            assert isinstance(g, nn.Linear), g
-            w_g = g.weight[complement]  # (L - n, latent_size)
-            noise = [w[:, complement] @ w_g for w in weights]
+            return {"noise": weight_norm(*(w[:, complement] for w in weights)), "condition": condition}
+        g = self.latent_map[0]
+        assert isinstance(g, nn.Linear), g
+        with torch.no_grad():
+            w_g = g.weight[complement].double().cpu()  # (L - n, latent_size)
+            b_g = g.bias[complement].double().cpu()  # (L - n,)
+            w_v = torch.cat([w[:, complement] for w in weights]).double().cpu()  # (2 out, L - n)
+            z = torch.randn(draws, self.noise_size, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+            gate = (z @ w_g.T + b_g > 0).double()  # (draws, L - n): D(z)
+            # ||W_v D W_g||_F^2 = sum_{a, d} (sum_m W_v[a, m] D[m] W_g[m, d])^2, per draw
+            squared = torch.einsum("am,sm,md->sad", w_v, gate, w_g).square().sum((1, 2))  # (draws,)
         return {
-            "noise": weight_norm(*noise),
-            "condition": weight_norm(*(w[:, indices] for w in weights)),
+            "noise": float(squared.mean().sqrt()),
+            "noise_linear": weight_norm(*(w[:, complement] @ g.weight[complement] for w in weights)),
+            "condition": condition,
         }

@@ -368,6 +368,20 @@ class Backbone(L.LightningModule):
         norms["ratio"] = norms["noise"] / max(norms["condition"], 1e-12)
         return norms
 
+    def parameter_counts(self) -> dict[str, int]:
+        """{"sampling": the parameters that sampling uses, "total": all} (Table 1's capacity column).
+
+        Sampling runs the past encoder, the scheme's prior path, the decoder cell and the pose
+        head; the future encoder and the scheme's posterior-only modules (`posterior_modules`)
+        serve training and the ELBO only.
+        """
+        unused = {id(p) for m in (self.future_encoder, *self.conditioning.posterior_modules()) for p in m.parameters()}
+        every = list(self.parameters())
+        return {
+            "sampling": sum(p.numel() for p in every if id(p) not in unused),
+            "total": sum(p.numel() for p in every),
+        }
+
     # ---------------------------------------------------------------- training
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         p_tf = self.teacher_forcing(self.current_epoch)
@@ -386,6 +400,9 @@ class Backbone(L.LightningModule):
         )
         schedules = {"p_tf": p_tf, "kl_weight": kl_weight, **self.conditioning.schedule_state()}
         self.log_dict({f"schedule/{k}": float(v) for k, v in schedules.items()}, on_step=True, on_epoch=False)
+        diagnostics = self.conditioning.diagnostics()  # e.g. Barsoum's ||W|| over training
+        if diagnostics:
+            self.log_dict({f"diagnostics/{k}": v for k, v in diagnostics.items()}, on_step=True, on_epoch=False)
         return loss
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:

@@ -119,14 +119,23 @@ def test_latent_size_is_an_option_and_sampling_uses_it():
     assert made.prior(torch.randn(B, L), 4).shape == (B, 4, L)
 
 
-def test_noise_weight_norms_act_through_the_latent_map():
+def test_noise_weight_norms_act_through_the_latent_map_its_bias_and_its_gate():
     made = scheme()
     before = made.noise_weight_norms()
     with torch.no_grad():
         made.latent_map[0].weight.mul_(2.0)
+        made.latent_map[0].bias.mul_(2.0)  # the gate relu(W_g z + b) opens for the same z: the Jacobian doubles
     after = made.noise_weight_norms()
     assert after["noise"] == pytest.approx(2 * before["noise"], rel=1e-6)
+    assert after["noise_linear"] == pytest.approx(2 * before["noise_linear"], rel=1e-6)
     assert after["condition"] == before["condition"]
+    with torch.no_grad():
+        made.latent_map[0].bias.fill_(-1e3)  # g switches every z off: nothing reaches ResBlock2
+    switched_off = made.noise_weight_norms()
+    assert switched_off["noise"] == 0.0 and switched_off["noise_linear"] == after["noise_linear"]
+    with torch.no_grad():
+        made.latent_map[0].bias.fill_(1e3)  # every gate open: the norm is the gate-free product's
+    assert made.noise_weight_norms()["noise"] == pytest.approx(after["noise_linear"], rel=1e-5)
     with torch.no_grad():
         made.latent_map[0].weight.zero_()
     assert made.noise_weight_norms()["noise"] == 0.0

@@ -70,6 +70,7 @@ class Method:
 
     name: str = "method"
     samples_index_sets: bool = False
+    kl_kind: str = "none"  # what its KL is (`stochmotion.conditioning.Conditioning.kl_kind`)
 
     def sample(self, observed: torch.Tensor, k: int, steps: int, **options) -> torch.Tensor:
         """(B, t, J, 4) -> (B, K, T, J, 4) unit quaternions."""
@@ -82,6 +83,9 @@ class Method:
         return None
 
     def noise_weight_norms(self) -> dict | None:
+        return None
+
+    def parameter_counts(self) -> dict | None:
         return None
 
 
@@ -105,6 +109,8 @@ class TrainedMethod(Method):
         self.model = model.eval()
         self.name = name
         self.samples_index_sets = model.conditioning.samples_index_sets
+        self.kl_kind = model.conditioning.kl_kind
+        self.step_latent_size = model.conditioning.step_input_size  # per-step schemes' latent size
 
     def sample(self, observed, k, steps, **options):
         return self.model.sample(observed, k, steps, **options).quaternions
@@ -120,6 +126,9 @@ class TrainedMethod(Method):
 
     def noise_weight_norms(self):
         return self.model.noise_weight_norms()
+
+    def parameter_counts(self):
+        return self.model.parameter_counts()
 
 
 # -------------------------------------------------------------------------- conditions
@@ -232,6 +241,8 @@ class EvaluationOptions:
     mm_threshold: float = 0.5
     inception: bool = True
     quality: bool = True
+    tr_kl_windows: int = 640  # training windows of the Tr KL (`training_kl`)
+    tr_kl_seed: int = 0
 
 
 def evaluate_method(
@@ -244,7 +255,9 @@ def evaluate_method(
 
     extras: optional hooks, {"inception": callable(pred_quat (N*K, T, J, 4)) -> probs (the action
     classifier's `predict_proba`, which converts the quaternions as it converted its training
-    clips), "quality": callable(conditions) -> (value, notes), "kl_train_final": float}.
+    clips), "quality": callable(conditions) -> (value, notes), "training_kl": callable() -> (KL,
+    note), the Tr KL measured on the evaluated model, "kl_train_log": float, the training log's
+    last-epoch KL}.
     """
     extras = extras or {}
     notes: dict[str, str] = {}
@@ -297,7 +310,12 @@ def evaluate_method(
     result["cmd"] = scalar(cmd.compute()["cmd"])
 
     result.update(_latent_metrics(method, conditions, options, notes))
-    result.update(_elbo(method, conditions, options, notes, extras.get("kl_train_final")))
+    counts = method.parameter_counts()
+    result["parameters_sampling"] = None if counts is None else counts["sampling"]
+    result["parameters_total"] = None if counts is None else counts["total"]
+    if counts is None:
+        notes["parameters_sampling"] = f"{method.name} has no parameters"
+    result.update(_elbo(method, conditions, notes, extras))
     result.update(_decomposition(method, conditions, horizon, options, notes))
 
     if conditions.templates is not None:
@@ -359,10 +377,20 @@ def _latent_metrics(method: Method, conditions: Conditions, options: EvaluationO
     return out
 
 
-def _elbo(method: Method, conditions: Conditions, options: EvaluationOptions, notes: dict, kl_train_final) -> dict:
-    out = {"elbo": None, "kl_test": None, "kl_train_final": kl_train_final}
-    if kl_train_final is None:
-        notes["kl_train_final"] = f"{method.name} was not trained"
+def _elbo(method: Method, conditions: Conditions, notes: dict, extras: dict) -> dict:
+    """Test ELBO and KL, Tr KL, and which of them the scheme's KL makes N/A or not comparable (SPEC 5).
+
+    `cell_status` names the columns that have no number for a reason of the scheme, not of the
+    run: "N/A" (no posterior, hence no KL: Barsoum's, the deterministic GRU) and "not
+    comparable" (Walker's sum of per-step KLs, whose values are kept under `*_per_step_sum`).
+    """
+    out: dict[str, Any] = {"elbo": None, "kl_test": None, "kl_train": None, "cell_status": {}}
+    out["kl_train_log_last_epoch"] = extras.get("kl_train_log")
+    if extras.get("training_kl") is None:
+        notes["kl_train"] = f"{method.name} was not trained"
+        kl_train = None
+    else:
+        kl_train, notes["kl_train"] = extras["training_kl"]()
     metric = M.ELBO()
     for start in range(0, len(conditions.pool_obs_quat), 256):
         terms = method.elbo_terms(
@@ -373,15 +401,64 @@ def _elbo(method: Method, conditions: Conditions, options: EvaluationOptions, no
             return out
         metric.update(terms[0].double(), terms[1].double())
     summary = metric.compute()
-    out.update(
-        elbo=scalar(summary["elbo"]),
-        kl_test=scalar(summary["kl"]),
-        reconstruction_test=scalar(summary["reconstruction"]),
-    )
-    notes["elbo"] = (
-        f"posterior reconstruction + KL per test window, over all {len(conditions.pool_obs_quat)} test windows"
-    )
+    elbo, kl, reconstruction = (scalar(summary[key]) for key in ("elbo", "kl", "reconstruction"))
+    windows = len(conditions.pool_obs_quat)
+    out["reconstruction_test"] = reconstruction
+    notes["elbo"] = f"posterior reconstruction + KL per test window, over all {windows} test windows"
+    if method.kl_kind == "none":
+        out["elbo"] = elbo  # the reconstruction alone: there is no KL to add
+        reason = f"N/A: {method.name} has no posterior, hence no KL term (it trains on the reconstruction losses only)"
+        for key in ("kl_test", "kl_train"):
+            out["cell_status"][key], notes[key] = "N/A", reason
+        notes["elbo"] = f"posterior reconstruction per test window (no KL), over all {windows} test windows"
+    elif method.kl_kind == "per_step":
+        steps = conditions.gt_quat.shape[1]
+        out.update(elbo_per_step_sum=elbo, kl_test_per_step_sum=kl, kl_train_per_step_sum=kl_train)
+        size = getattr(method, "step_latent_size", None)
+        why = (
+            f"not comparable: the KL of {method.name} is a sum over the {steps} decoder steps of per-step latents "
+            f"(of size {size}) whose posterior reads each step's true next pose, not one latent's"
+        )
+        per_step = {"elbo": elbo, "kl_test": kl, "kl_train": kl_train}
+        for key, value in per_step.items():
+            out["cell_status"][key] = "not comparable"
+            shown_value = "n/a" if value is None else f"{value:.4g}"
+            if key == "elbo":
+                notes[key] = f"{why}; its sum over the steps is {shown_value} (`elbo_per_step_sum`)"
+            else:
+                mean = "n/a" if value is None else f"{value / steps:.4g}"
+                notes[key] = f"{why}; {shown_value} summed over the steps, {mean} per step (`{key}_per_step_sum`)"
+    else:
+        out.update(elbo=elbo, kl_test=kl, kl_train=kl_train)
     return out
+
+
+def training_kl(
+    model, datamodule: MotionDataModule, n_windows: int, seed: int, batch: int = 256
+) -> tuple[float | None, str]:
+    """Tr KL (SPEC 5): the evaluated model's KL without the annealing weight, averaged over
+    `n_windows` training windows drawn with `seed`, fully autoregressive (p_tf = 0, as at the
+    end of training), in batches of `batch` (Mix-and-Match draws one index set per batch, as in
+    training). The draws (z, the index sets) come from `seed` too, in a stream of their own, so the
+    other metrics' draws are as without it."""
+    datamodule.setup("fit")
+    train_set = datamodule.train_set
+    assert train_set is not None, "setup('fit') builds the training windows"
+    picks = torch.randint(len(train_set), (n_windows,), generator=torch.Generator().manual_seed(seed))
+    kls = []
+    with torch.random.fork_rng(devices=[]), torch.no_grad():
+        torch.manual_seed(seed)
+        for start in range(0, n_windows, batch):
+            items = [train_set[int(i)] for i in picks[start : start + batch]]
+            observed = torch.stack([item["observed"] for item in items])
+            future = torch.stack([item["future"] for item in items])
+            kls.append(model(observed, future, p_tf=0.0)[1].double())
+    value = float(torch.cat(kls).mean())
+    note = (
+        f"KL without the annealing weight on {n_windows} training windows drawn with seed {seed}, "
+        "measured on the evaluated checkpoint (p_tf = 0)"
+    )
+    return value, note
 
 
 def _decomposition(
@@ -440,21 +517,27 @@ def evaluate(cfg: DictConfig) -> dict:
         run_dir = Path(cfg.run_dir).resolve()
         output_dir = run_dir / "eval"
         refuse_overwrite(output_dir, cfg.get("overwrite", False))
-        method, datamodule, run_metrics, checkpoints = load_run(run_dir, cfg.get("checkpoint"), cfg.get("data_source"))
+        choice = "explicit" if cfg.get("checkpoint") else str(cfg.get("checkpoint_choice", "last"))
+        method, datamodule, run_metrics, checkpoints = load_run(
+            run_dir, cfg.get("checkpoint"), cfg.get("data_source"), choice
+        )
         generators: list[tuple[str, Method]] = [
             (path.stem, TrainedMethod(load_model(path), method.name)) for path in checkpoints
         ]
-        kl_train_final = run_metrics.get("kl_train_final")
-        provenance = {"run_dir": str(run_dir), "checkpoint": str(method.checkpoint)}
+        model = cast(TrainedMethod, method).model
+        extras: dict[str, Any] = {
+            "kl_train_log": run_metrics.get("kl_train_final"),
+            "training_kl": lambda: training_kl(model, datamodule, options.tr_kl_windows, options.tr_kl_seed),
+        }
+        provenance = {"run_dir": str(run_dir), "checkpoint": str(method.checkpoint), "checkpoint_choice": choice}
     elif cfg.get("baseline") is not None:
         output_dir = Path(HydraConfig.get().runtime.output_dir) if HydraConfig.initialized() else Path.cwd()
         refuse_overwrite(output_dir, cfg.get("overwrite", False))
         datamodule = instantiate(cfg.data, _convert_="all")
         method = BaselineMethod(instantiate(strip_report(cfg.baseline)))
-        generators, kl_train_final, provenance = [(method.name, method)], None, {}
+        generators, extras, provenance = [(method.name, method)], {}, {}
     else:
         raise ValueError("evaluate.py needs a method: run_dir=RUN (a training run) or baseline=zero_velocity")
-    extras = {"kl_train_final": kl_train_final}
     if options.inception:
         extras["inception"] = action_classifier(datamodule, cfg.paths.cache_dir).predict_proba
     if options.quality:
@@ -477,24 +560,37 @@ def load_model(checkpoint: Path):
         ) from error
 
 
-def load_run(run_dir: Path, checkpoint: str | None, data_source: str | None):
-    """(method, datamodule, the run's metrics.json, the checkpoints for Quality) of a training run."""
+CHECKPOINT_CHOICES = ("last", "best")
+
+
+def load_run(run_dir: Path, checkpoint: str | None, data_source: str | None, choice: str = "last"):
+    """(method, datamodule, the run's metrics.json, the checkpoints for Quality) of a training run.
+
+    The evaluated checkpoint: `checkpoint` when given, else by `choice`: "last", the model at the
+    end of training (the paper's "at convergence", the default), or "best", the lowest val/elbo.
+    Every metric of the evaluation comes from that one checkpoint, looked for in the run directory
+    first (a run copied or moved elsewhere evaluates its own file), then where metrics.json says.
+    """
     from stochmotion.training.run import CONFIG_FILE, METRICS_FILE, load_run_config, method_name
 
     if not (run_dir / CONFIG_FILE).is_file():
         raise ValueError(f"run_dir={run_dir} is not a training run: it has no {CONFIG_FILE} (train.py writes one)")
+    if not checkpoint and choice not in CHECKPOINT_CHOICES:
+        raise ValueError(f"checkpoint_choice={choice!r}; expected one of {CHECKPOINT_CHOICES} (or checkpoint=PATH)")
     run_cfg = load_run_config(run_dir)
     run_metrics = json.loads((run_dir / METRICS_FILE).read_text()) if (run_dir / METRICS_FILE).is_file() else {}
-    candidates = [
-        checkpoint,
-        run_metrics.get("best_checkpoint"),
-        run_dir / "checkpoints" / "best.ckpt",
-        run_dir / "checkpoints" / "last.ckpt",
-    ]
+    candidates = (
+        [checkpoint]
+        if checkpoint
+        else [run_dir / "checkpoints" / f"{choice}.ckpt", run_metrics.get(f"{choice}_checkpoint")]
+    )
     chosen = next((Path(c) for c in candidates if c and Path(c).is_file()), None)
     if chosen is None:
+        other = "best" if choice == "last" else "last"
         raise ValueError(
-            f"run_dir={run_dir} has no checkpoint (looked for {', '.join(str(c) for c in candidates if c)})"
+            f"run_dir={run_dir} has no {'such' if checkpoint else choice} checkpoint (looked for "
+            f"{', '.join(str(c) for c in candidates if c)}); "
+            + ("check the path" if checkpoint else f"checkpoint_choice={other} evaluates the other one")
         )
     method = TrainedMethod(load_model(chosen), method_name(run_cfg))
     method.checkpoint = chosen

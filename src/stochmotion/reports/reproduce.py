@@ -449,8 +449,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--dataset", default="all", choices=("all", *DATASETS))
     known = trained_methods()
+    variants = registry.ablations(TABLES)
     parser.add_argument(
-        "--methods", default=",".join(known), help=f"comma-separated subset of {','.join(known)} (conf/conditioning)"
+        "--methods",
+        default=",".join(known),
+        help=f"comma-separated subset of {','.join(known)} (conf/conditioning), or of its ablations "
+        f"{','.join(variants)} (trained only when named)",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", help="where the runs go (default runs/SCALE)")
@@ -481,7 +485,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     methods = tuple(m for m in args.methods.split(",") if m)
-    unknown = sorted(set(methods) - set(known))
+    unknown = sorted(set(methods) - set(known) - set(variants))
     sources = dict(s.split("=", 1) for s in args.source if "=" in s)
     if unknown or len(sources) != len(args.source):
         print(f"error: unknown methods {unknown} or a --source without DATASET=PATH", file=sys.stderr)

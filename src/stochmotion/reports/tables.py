@@ -45,7 +45,7 @@ import pandas as pd
 
 from stochmotion import methods
 from stochmotion.files import shown
-from stochmotion.project import ProjectRootError, default_literature
+from stochmotion.project import ProjectRootError, default_literature, project_root
 from stochmotion.reports.discovery import Result, collect
 
 HORIZONS_MS = ("80", "160", "320", "400", "560", "1000")
@@ -57,6 +57,8 @@ OUTPUT_FILES = (
     *(f"table{i}.{ext}" for i in (1, 2, 3) for ext in ("md", "tex", "csv")),
     "euler_error.md",
     "euler_error.csv",
+    "claims.md",
+    "claims.csv",
     *FIGURE_FILES,
     "index.md",
 )
@@ -104,6 +106,8 @@ class Cell:
     )
     notes: list[str] = field(default_factory=list)
     digits: int | None = None  # a reported number keeps the decimals of its source, not the column's
+    values: list[float] = field(default_factory=list)  # a computed cell's value of each seed, in `seeds` order
+    seeds: list = field(default_factory=list)
 
 
 @dataclass
@@ -115,6 +119,7 @@ class Row:
     provenance: list[str] = field(default_factory=list)
     citation: str = ""
     marks: list[int] = field(default_factory=list)  # notes of the row itself (a reported row's sources)
+    notes: list[str] = field(default_factory=list)  # a computed row's own notes (e.g. Barsoum's ||W||)
 
 
 def select(results: Sequence[Result], method: str, dataset: str, setting: str) -> tuple[list[Result], list[Result]]:
@@ -130,21 +135,26 @@ def select(results: Sequence[Result], method: str, dataset: str, setting: str) -
 def make_cell(
     usable: Sequence[Result], problems: Sequence[Result], key: tuple[str, ...], method: str, dataset: str
 ) -> Cell:
-    values, reasons = [], []
-    for r in usable:
+    values, seeds, reasons, statuses = [], [], [], set()
+    for r in sorted(usable, key=lambda r: (r.seed is None, r.seed or 0)):
         assert r.metrics is not None, "a usable result (status ok) has its metrics.json"
         value = lookup(r.metrics, key)
         if isinstance(value, (int, float)) and math.isfinite(value):
             values.append(float(value))
+            seeds.append(r.seed)
         else:
             reason = why_missing(r.metrics, key)
             reasons.append(f"{method} / {dataset}: {reason} (`{shown(r.eval_dir / 'metrics.json')}`)")
+            # "N/A" or "not comparable": the scheme's own reason, the same for every seed
+            statuses.add((r.metrics.get("cell_status") or {}).get(key[0]))
+    if not values and len(statuses) == 1 and None not in statuses and not problems:
+        return Cell(status=str(statuses.pop()), notes=list(dict.fromkeys(reason.split(" (`")[0] for reason in reasons)))
     problem_notes = [f"{method} / {dataset}: {r.describe()}" for r in problems]
     if values:
         series = pd.Series(values)
         std = float(series.std(ddof=1)) if len(values) > 1 else None
         notes = problem_notes + reasons  # seeds that failed or lack the metric are named, not hidden
-        return Cell(float(series.mean()), std, len(values), "ok", notes)
+        return Cell(float(series.mean()), std, len(values), "ok", notes, values=values, seeds=seeds)
     if problems:
         status = min((r.status for r in problems), key=("not evaluated", "incomplete", "failed", "unreadable").index)
         return Cell(status=status, notes=problem_notes + reasons)
@@ -162,6 +172,7 @@ class Column:
     label: str
     metric: tuple[str, ...]  # path into metrics.json
     digits: int = 2
+    fmt: str | None = None  # a format spec replacing the fixed `digits` (e.g. ".3g", ",.0f")
 
 
 @dataclass(frozen=True)
@@ -192,16 +203,24 @@ def table1_spec() -> TableSpec:
         Column("inception_score", "IS", ("inception_score", "mean"), 2),
         Column("elbo", "ELBO", ("elbo",), 1),
         Column("kl_test", "KL", ("kl_test",), 2),
-        Column("kl_train_final", "Tr KL", ("kl_train_final",), 2),
+        Column("kl_train", "Tr KL", ("kl_train",), 2),
+        Column("parameters", "Params", ("parameters_sampling",), 0, ",.0f"),
+        Column("noise_weight_ratio", "Noise / cond. weights", ("noise_weight_ratio",), 3, ".3g"),
     )
     return TableSpec(
         "table1",
         "Table 1: quality and diversity of the stochastic schemes",
         "Diversity in the model's output space (higher: more diverse), Quality = 1 - held-out accuracy of a "
         "real-vs-generated classifier (0.5: indistinguishable), conditional Inception Score (IS), test ELBO "
-        "(reconstruction + KL, lower is better) with its KL, and the training KL at the end of training (Tr KL); "
-        "SPEC 5. Reference rows, computed by the same code: real test motion offered as a method's samples "
-        "(`baseline=real_motion`; its Quality must be about 0.5) and the zero-velocity baseline.",
+        "(reconstruction + KL, lower is better) with its KL, the training KL of the evaluated model (Tr KL: KL "
+        "without the annealing weight on a fixed, seeded set of training windows), the parameters used at "
+        "sampling (Params) and the norm of the weights acting on z over that of the weights acting on the "
+        "condition (SPEC 5; through g's weights and bias for Mix-and-Match and Yan; the paper's text gives "
+        "0.008 / 232.85 for the concatenation model); SPEC 5. Every column of a row comes from one checkpoint "
+        "of each run. N/A: the scheme has no posterior, hence no KL; not comparable: Walker's KL is a sum of "
+        "per-step KLs (its values in the notes). Reference rows, computed by the same code: real test motion "
+        "offered as a method's samples (`baseline=real_motion`; its Quality must be about 0.5) and the "
+        "zero-velocity baseline.",
         methods.rows_of("table1"),
         tuple(Group(d, DATASET_LABELS[d], d, columns) for d in ("h36m", "cmu")),
         references=methods.references_of("table1"),
@@ -316,15 +335,42 @@ def literature_notes(spec: TableSpec, literature: Sequence[dict]) -> list[str]:
     ]
 
 
+def weight_norm_note(method: str, dataset: str, usable: Sequence[Result]) -> str | None:
+    """||W^{z->h}|| at initialisation and at the evaluated checkpoint, for a scheme that records both."""
+    pairs: list[tuple[float, float]] = []
+    for r in usable:
+        norms = (r.metrics or {}).get("noise_weight_norms")
+        initial, final = (norms.get("noise_initial"), norms.get("noise")) if isinstance(norms, dict) else (None, None)
+        if isinstance(initial, float) and isinstance(final, float) and math.isfinite(initial):
+            pairs.append((initial, final))
+    if not pairs:
+        return None
+    initial, final = (sum(p[i] for p in pairs) / len(pairs) for i in (0, 1))
+    seeds = f"mean over {len(pairs)} seeds" if len(pairs) > 1 else "one seed"
+    return (
+        f"{methods.label(method)} / {dataset}: ||W|| (z -> h) {initial:.3g} at initialisation, "
+        f"{final:.3g} at the evaluated checkpoint ({seeds})"
+    )
+
+
+def has_results(method: str, results: Sequence[Result], setting: str) -> bool:
+    return any(r.method == method and (r.baseline or r.setting == setting) for r in results)
+
+
 def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> list[Row]:
     rows = []
     for method in (*spec.rows, *spec.references):
+        if methods.is_ablation(method) and not has_results(method, results, setting):
+            continue  # an ablation has a row only where it was run
         label = methods.label(method) + (" (reference)" if method in spec.references else "")
         row = Row(method, label, "computed", {})
         for group in spec.groups:
             usable, problems = select(results, method, group.dataset, setting)
             for column in group.columns:
                 row.cells[(group.key, column.key)] = make_cell(usable, problems, column.metric, method, group.dataset)
+            note = weight_norm_note(method, group.dataset, usable) if spec.name == "table1" else None
+            if note and note not in row.notes:
+                row.notes.append(note)
             if usable:
                 seeds = ", ".join(str(r.seed) for r in sorted(usable, key=lambda r: (r.seed is None, r.seed or 0)))
                 runs = ", ".join(f"`{shown(r.path)}`" for r in usable)
@@ -345,6 +391,7 @@ class Table:
     rows: list[Row]
     notes: list[str] = field(default_factory=list)  # numbered footnotes
     reported_notes: list[str] = field(default_factory=list)  # the literature's notes on the reported rows
+    checkpoints: str = ""  # which checkpoint the runs were evaluated at (`checkpoint_note`)
 
     def note_number(self, text: str) -> int:
         if text not in self.notes:
@@ -359,30 +406,55 @@ def build_table(spec: TableSpec, results: Sequence[Result], setting: str, litera
     for row in table.rows:  # number the notes in reading order
         if row.source == "reported":
             row.marks = [table.note_number(f"{row.label}: reported in {where}") for where in row.provenance]
+        row.marks += [table.note_number(text) for text in row.notes]
         for cell in row.cells.values():
             for text in cell.notes:
                 table.note_number(text)
+    table.checkpoints = checkpoint_note(results, setting)
     return table
+
+
+CHOICES = {
+    "last": "last.ckpt, the model at the end of training",
+    "best": "best.ckpt, the lowest val/elbo",
+    "explicit": "a checkpoint named on the command line",
+}
+
+
+def checkpoint_note(results: Sequence[Result], setting: str) -> str:
+    """Which checkpoint the setting's evaluated runs used (`checkpoint_choice` of their metrics.json)."""
+    used: dict[str, int] = {}
+    for r in results:
+        if r.status == "ok" and not r.baseline and r.setting == setting:
+            choice = str((r.metrics or {}).get("checkpoint_choice") or "best (an evaluation from before the choice)")
+            used[choice] = used.get(choice, 0) + 1
+    if not used:
+        return ""
+    described = [f"{CHOICES.get(c, c)} ({n} run{'s' if n > 1 else ''})" for c, n in sorted(used.items())]
+    return "Evaluated checkpoint of every run, all of a row's columns from it: " + "; ".join(described) + "."
 
 
 def cell_marks(table: Table, cell: Cell) -> list[int]:
     return [table.note_number(t) for t in cell.notes]
 
 
-def number(value: float, digits: int) -> str:
-    return f"{value:.{digits}f}"
+def number(value: float, digits: int, fmt: str | None = None) -> str:
+    return f"{value:{fmt}}" if fmt else f"{value:.{digits}f}"
 
 
-def cell_text(table: Table, cell: Cell, digits: int, plus_minus: str = "±") -> tuple[str, list[int]]:
-    """(the cell's text, its note numbers)."""
+def cell_text(
+    table: Table, cell: Cell, digits: int, plus_minus: str = "±", fmt: str | None = None
+) -> tuple[str, list[int]]:
+    """(the cell's text, its note numbers): mean ± std (n seeds) for a computed cell."""
     marks = cell_marks(table, cell)
     if cell.mean is None:
         return cell.status, marks
-    digits = digits if cell.digits is None else cell.digits
-    text = number(cell.mean, digits)
+    if cell.digits is not None:  # a reported number, as published
+        return number(cell.mean, cell.digits), marks
+    text = number(cell.mean, digits, fmt)
     if cell.std is not None:
-        text += f" {plus_minus} {number(cell.std, digits)}"
-    return text, marks
+        text += f" {plus_minus} {number(cell.std, digits, fmt)}"
+    return f"{text} ({cell.n})", marks
 
 
 def columns_of(spec: TableSpec) -> list[tuple[Group, Column]]:
@@ -404,19 +476,21 @@ def to_markdown(tables: Sequence[Table]) -> str:
         "",
         spec.caption,
         "",
-        "Cells: mean over seeds ± sample std when several seeds exist. "
-        "A cell without a number says why; numbers in brackets refer to the notes below each table.",
+        "Cells: mean over seeds ± sample std when several seeds exist, with the number of seeds in "
+        "parentheses. A cell without a number says why; numbers in brackets refer to the notes below each table.",
         "",
     ]
     lines += [line for note in tables[0].reported_notes for line in (f"Reported rows: {note}", "")]
     for table in tables:
         lines += [f"## Setting: {table.setting}", ""]
+        if table.checkpoints:
+            lines += [table.checkpoints, ""]
         header = ["method"] + [f"{g.label} {c.label}" for g, c in columns_of(spec)]
         lines += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
         for row in table.rows:
             cells = []
             for group, column in columns_of(spec):
-                text, marks = cell_text(table, row.cells[(group.key, column.key)], column.digits)
+                text, marks = cell_text(table, row.cells[(group.key, column.key)], column.digits, fmt=column.fmt)
                 cells.append(text + "".join(f" [{m}]" for m in marks))
             lines.append(f"| {row_label(row)} | " + " | ".join(cells) + " |")
         lines += ["", "Sources:", ""]
@@ -470,7 +544,9 @@ def to_latex(tables: Sequence[Table]) -> str:
                 out.append(r"\midrule")
             cells = []
             for group, column in columns_of(spec):
-                text, marks = cell_text(table, row.cells[(group.key, column.key)], column.digits, plus_minus="$\\pm$")
+                text, marks = cell_text(
+                    table, row.cells[(group.key, column.key)], column.digits, plus_minus="$\\pm$", fmt=column.fmt
+                )
                 text = (
                     text
                     if "$" in text or text[:1].isdigit() or text[:1] == "-"
@@ -481,7 +557,9 @@ def to_latex(tables: Sequence[Table]) -> str:
                 rf"\textsuperscript{{{','.join(map(str, row.marks))}}}" if row.marks else ""
             )
             out.append(f"{label} & " + " & ".join(cells) + r" \\")
-        caption = " ".join([spec.caption] + [f"Reported rows: {note}" for note in table.reported_notes])
+        caption = " ".join(
+            [spec.caption, table.checkpoints] + [f"Reported rows: {note}" for note in table.reported_notes]
+        )
         out += [
             r"\bottomrule",
             r"\end{tabular}",
@@ -497,12 +575,14 @@ def to_latex(tables: Sequence[Table]) -> str:
 
 
 def to_csv(tables: Sequence[Table], path: Path) -> None:
-    """One line per row, per cell `<group>/<column>` (mean), `/std`, `/n` and `/status`."""
+    """One line per row, per cell `<group>/<column>` (mean), `/std`, `/n`, `/status`, and `/values` and
+    `/seeds` (each seed's value and the seeds, `;`-separated, in the same order: what the claims'
+    intervals are computed from, `stochmotion.reports.claims`)."""
     spec = tables[0].spec
     fields = ["setting", "method", "label", "source", "citation"]
     for group, column in columns_of(spec):
         base = f"{group.key}/{column.key}"
-        fields += [base, f"{base}/std", f"{base}/n", f"{base}/status"]
+        fields += [base, f"{base}/std", f"{base}/n", f"{base}/status", f"{base}/values", f"{base}/seeds"]
     fields += ["sources", "notes"]
     with open(path, "w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=fields)
@@ -526,6 +606,8 @@ def to_csv(tables: Sequence[Table], path: Path) -> None:
                             f"{base}/std": cell.std,
                             f"{base}/n": cell.n or None,
                             f"{base}/status": cell.status,
+                            f"{base}/values": ";".join(repr(v) for v in cell.values),
+                            f"{base}/seeds": ";".join(str(seed) for seed in cell.seeds),
                         }
                     )
                     notes += [t for t in cell.notes if t not in notes]
@@ -665,6 +747,18 @@ def draw_figures(
 # ------------------------------------------------------------------------------ entry
 
 
+def claims_for(out: Path, problems: list[str]) -> list[Path]:
+    """OUT/claims.{md,csv}: the paper's claims (reports/claims.yaml) judged on the tables just written."""
+    from stochmotion.reports import claims
+
+    try:
+        path = project_root((str(claims.CLAIMS_FILE),)) / claims.CLAIMS_FILE
+        return claims.write_claims(claims.evaluate_claims(claims.read_claims(path), out), out, out)
+    except (ProjectRootError, OSError, ValueError) as error:
+        problems.append(f"no claims.md: {error}")
+        return []
+
+
 def settings_of(results: Sequence[Result], only: str | None) -> list[str]:
     found = sorted({r.setting for r in results if not r.baseline and r.setting})
     if only:
@@ -754,6 +848,7 @@ def main(argv: list[str] | None = None) -> int:
     written = []
     for spec in (table1_spec(), table2_spec(actions, horizons), table3_spec(actions, horizons)):
         written += write_table([build_table(spec, results, s, literature) for s in settings], out)
+    written += claims_for(out, literature_problems)
     without_numbers = [r for r in results if r.status != "ok"]
     written += write_euler_table(
         euler_listing([r for r in results if r.baseline or r.setting in settings]), without_numbers, out

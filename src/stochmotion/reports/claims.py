@@ -1,0 +1,286 @@
+"""The paper's claims tested on our tables, each with the 95 % interval of the difference over seeds.
+
+    python -m stochmotion.reports.claims --tables reports/cpu_small --out reports/cpu_small
+    python -m stochmotion.reports.claims --readme README.md   # the README's generated verdict blocks
+
+The claims are in reports/claims.yaml: `better` beats `worse` on one column of one table, in
+some of its column groups (Table 1's datasets, or Tables 2-3's actions). For each claim, group
+and setting of the tables' CSVs (`table*.csv`, written by `python -m stochmotion.reports`, which
+keep each seed's value of every cell), the difference of the two methods' means over seeds, in
+the claimed direction (positive: as the paper says), gets a 95 % Welch interval (Welch-
+Satterthwaite degrees of freedom). For Tables 2-3 the claim is about the mean over its actions:
+each seed's values are averaged over them first (a seed that lacks an action does not count).
+Verdict: "supported" when the interval lies above 0, "contradicted" when it lies below,
+otherwise "inconclusive (n seeds)"; with fewer than 2 seeds of either method, "inconclusive"
+(no interval).
+
+`OUT/claims.md` and `OUT/claims.csv` hold every verdict with its numbers. `--readme` rewrites the
+README's blocks between `<!-- claims:<dir> -->` and `<!-- /claims:<dir> -->` from
+`<dir>/claims.csv`, so that the README's verdicts cannot drift from the tables (`make tables`
+runs both).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from stochmotion import methods
+from stochmotion.files import shown, write_text_atomically
+from stochmotion.project import project_root
+
+CLAIMS_FILE = Path("reports") / "claims.yaml"
+LEVEL = 0.95
+FIELDS = ("id", "setting", "group", "text", "better", "worse", "column", "table", "n_better", "n_worse")
+
+
+@dataclass(frozen=True)
+class Claim:
+    id: str
+    text: str
+    table: str
+    column: str
+    groups: tuple[str, ...]
+    better: str
+    worse: str
+    higher: bool
+    paper: str = ""
+
+
+@dataclass
+class Verdict:
+    claim: Claim
+    setting: str
+    group: str  # a dataset of Table 1, or "mean over <actions>"
+    better: list[float]  # per-seed values of `better`
+    worse: list[float]
+    difference: float | None  # mean(better) - mean(worse), signed so that > 0 is as claimed
+    low: float | None
+    high: float | None
+    verdict: str
+
+
+def read_claims(path: Path) -> list[Claim]:
+    """reports/claims.yaml, every entry checked, with the file and the entry in any error."""
+    raw = OmegaConf.to_container(OmegaConf.load(path))
+    entries = raw.get("claims") if isinstance(raw, dict) else None
+    if not isinstance(entries, list):
+        raise ValueError(f"{path}: expected a `claims:` list")
+    claims = []
+    for number, entry in enumerate(entries, start=1):
+        needed = {"id", "text", "table", "column", "groups", "better", "worse", "higher"}
+        if not isinstance(entry, dict) or needed - set(entry):
+            missing = sorted(needed - set(entry)) if isinstance(entry, dict) else sorted(needed)
+            raise ValueError(f"{path}: claim {number} lacks {missing}")
+        if not isinstance(entry["groups"], list) or not isinstance(entry["higher"], bool):
+            raise ValueError(f"{path}: claim {entry['id']}: `groups` must be a list and `higher` true or false")
+        fields = {key: entry[key] for key in (*needed, "paper") if key in entry}
+        claims.append(Claim(**{**fields, "column": str(entry["column"]), "groups": tuple(map(str, entry["groups"]))}))
+    return claims
+
+
+def welch(a: list[float], b: list[float], level: float = LEVEL) -> tuple[float, float, float]:
+    """(mean(a) - mean(b), low, high): the Welch interval of the difference of two means."""
+    from scipy import stats
+
+    na, nb = len(a), len(b)
+    mean_a, mean_b = sum(a) / na, sum(b) / nb
+    var_a = sum((x - mean_a) ** 2 for x in a) / (na - 1)
+    var_b = sum((x - mean_b) ** 2 for x in b) / (nb - 1)
+    se2 = var_a / na + var_b / nb
+    difference = mean_a - mean_b
+    if se2 == 0:
+        return difference, difference, difference
+    df = se2**2 / ((var_a / na) ** 2 / (na - 1) + (var_b / nb) ** 2 / (nb - 1))
+    half = float(stats.t.ppf(0.5 + level / 2, df)) * math.sqrt(se2)
+    return difference, difference - half, difference + half
+
+
+def seed_values(row: dict, key: str) -> dict[str, float]:
+    """{seed: value} of one cell of a table CSV row (`<key>/values`, `<key>/seeds`)."""
+    values, seeds = row.get(f"{key}/values") or "", row.get(f"{key}/seeds") or ""
+    if not values:
+        return {}
+    return dict(zip(seeds.split(";"), (float(v) for v in values.split(";"))))
+
+
+def per_seed(rows: dict[str, dict], method: str, claim: Claim, groups: tuple[str, ...]) -> list[float]:
+    """Each seed's value of `method` over `groups` (their mean), for the seeds that have all of them."""
+    row = rows.get(method)
+    if row is None:
+        return []
+    cells = [seed_values(row, f"{group}/{claim.column}") for group in groups]
+    seeds = set(cells[0]).intersection(*cells[1:]) if cells else set()
+    return [sum(cell[s] for cell in cells) / len(cells) for s in sorted(seeds)]
+
+
+def judge(claim: Claim, setting: str, group: str, better: list[float], worse: list[float]) -> Verdict:
+    sign = 1.0 if claim.higher else -1.0
+    if len(better) < 2 or len(worse) < 2:
+        difference = sign * (sum(better) / len(better) - sum(worse) / len(worse)) if better and worse else None
+        seeds = f"{len(better)} and {len(worse)} seeds"
+        return Verdict(claim, setting, group, better, worse, difference, None, None, f"inconclusive ({seeds})")
+    difference, low, high = welch(better, worse)
+    if sign < 0:
+        difference, low, high = -difference, -high, -low
+    if low > 0:
+        verdict = "supported"
+    elif high < 0:
+        verdict = "contradicted"
+    else:
+        verdict = f"inconclusive ({len(better)} and {len(worse)} seeds)"
+    return Verdict(claim, setting, group, better, worse, difference, low, high, verdict)
+
+
+def read_table(path: Path) -> dict[str, dict[str, dict]]:
+    """{setting: {method: row}} of a table CSV's computed rows."""
+    found: dict[str, dict[str, dict]] = {}
+    with open(path, newline="") as stream:
+        for row in csv.DictReader(stream):
+            if row["source"] == "computed":
+                found.setdefault(row["setting"], {})[row["method"]] = row
+    return found
+
+
+def evaluate_claims(claims: list[Claim], tables: Path) -> list[Verdict]:
+    verdicts = []
+    for claim in claims:
+        path = tables / f"{claim.table}.csv"
+        if not path.is_file():
+            continue
+        for setting, rows in read_table(path).items():
+            splits: list[tuple[str, tuple[str, ...]]]
+            if claim.table == "table1":
+                splits = [(group, (group,)) for group in claim.groups]
+            else:
+                splits = [(f"mean over {', '.join(claim.groups)}", claim.groups)]
+            for label, groups in splits:
+                better = per_seed(rows, claim.better, claim, groups)
+                worse = per_seed(rows, claim.worse, claim, groups)
+                verdicts.append(judge(claim, setting, label, better, worse))
+    return verdicts
+
+
+def number(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3g}"
+
+
+def interval(v: Verdict) -> str:
+    return "no interval" if v.low is None else f"[{number(v.low)}, {number(v.high)}]"
+
+
+def summary(values: list[float]) -> str:
+    if not values:
+        return "no run"
+    mean = sum(values) / len(values)
+    return f"{mean:.3g} (n = {len(values)})"
+
+
+def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]:
+    lines = [
+        "# The paper's claims on our tables",
+        "",
+        f"Generated by `python -m stochmotion.reports.claims --tables {shown(tables)} --out {shown(out)}` from the "
+        f"tables' per-seed values and `{CLAIMS_FILE}`. Difference: mean over seeds of the better-claimed method "
+        "minus the other's, signed so that a positive difference is as the paper claims; 95 % Welch interval "
+        "over seeds. Supported / contradicted only where the interval excludes 0.",
+        "",
+    ]
+    for setting in sorted({v.setting for v in verdicts}):
+        lines += [
+            f"## Setting: {setting}",
+            "",
+            "| claim | where | ours (better-claimed) | ours (other) | difference | 95 % interval | verdict | paper |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for v in (v for v in verdicts if v.setting == setting):
+            lines.append(
+                f"| {v.claim.text} | {v.group} | {methods.label(v.claim.better)}: {summary(v.better)} | "
+                f"{methods.label(v.claim.worse)}: {summary(v.worse)} | {number(v.difference)} | {interval(v)} | "
+                f"**{v.verdict}** | {v.claim.paper} |"
+            )
+        lines.append("")
+    md, csv_path = out / "claims.md", out / "claims.csv"
+    write_text_atomically(md, "\n".join(lines))
+    with open(csv_path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow([*FIELDS, "difference", "low", "high", "verdict", "paper"])
+        for v in verdicts:
+            c = v.claim
+            writer.writerow(
+                [c.id, v.setting, v.group, c.text, c.better, c.worse, c.column, c.table, len(v.better)]
+                + [len(v.worse), v.difference, v.low, v.high, v.verdict, c.paper]
+            )
+    return [md, csv_path]
+
+
+BLOCK = re.compile(r"(<!-- claims:(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /claims:(?P=dir) -->)", re.S)
+
+
+def readme_block(directory: Path) -> str:
+    """The README's lines for the claims of `directory`'s tables: a verdict list with its numbers."""
+    path = directory / "claims.csv"
+    if not path.is_file():
+        return f"No verdicts yet: `{path}` does not exist (`make tables`).\n"
+    with open(path, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    lines = []
+    for row in rows:
+        low, high = row["low"], row["high"]
+        where = f"{row['setting']}, {row['group']}"
+        numbers = f"difference {number(float(row['difference']))}" if row["difference"] else "no difference"
+        if low:
+            numbers += f", 95 % interval [{number(float(low))}, {number(float(high))}]"
+        seeds = f"{row['n_better']} and {row['n_worse']} seeds"
+        lines.append(f"- {row['text']} ({where}): **{row['verdict']}**; {numbers}, {seeds}; paper: {row['paper']}.")
+    return "\n".join(lines) + f"\n\nEvery number, with both methods' means: [{path}]({path.parent / 'claims.md'}).\n"
+
+
+def update_readme(readme: Path, root: Path) -> list[str]:
+    """Rewrite every claims block of `readme` from its directory's claims.csv; the directories done."""
+    text = readme.read_text()
+    done: list[str] = []
+
+    def replace(match: re.Match) -> str:
+        done.append(match["dir"])
+        return match.group(1) + readme_block(root / match["dir"]) + match.group(4)
+
+    write_text_atomically(readme, BLOCK.sub(replace, text))
+    return done
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.claims", description=__doc__.splitlines()[0])
+    parser.add_argument("--tables", help="a folder of table*.csv (python -m stochmotion.reports --out)")
+    parser.add_argument("--out", help="where claims.md and claims.csv go (default: --tables)")
+    parser.add_argument("--claims", help=f"the claims (default: {CLAIMS_FILE} of the checkout)")
+    parser.add_argument("--readme", help="rewrite this README's claims blocks from their folders' claims.csv")
+    args = parser.parse_args(argv)
+    if not args.tables and not args.readme:
+        parser.error("nothing to do: give --tables, --readme or both")
+    if args.tables:
+        tables = Path(args.tables)
+        claims_path = Path(args.claims) if args.claims else project_root((str(CLAIMS_FILE),)) / CLAIMS_FILE
+        try:
+            claims = read_claims(claims_path)
+        except (OSError, ValueError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 1
+        for path in write_claims(evaluate_claims(claims, tables), Path(args.out or tables), tables):
+            print(path)
+    if args.readme:
+        readme = Path(args.readme)
+        done = update_readme(readme, readme.parent)
+        print(f"{readme}: claims blocks of {', '.join(done) or 'no folder'} rewritten")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""The claims' verdicts (stochmotion.reports.claims): Welch intervals over seeds from the tables' per-seed
+values, and the README's blocks rewritten from them."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+from scipy import stats
+from test_reports import fake_run
+
+from stochmotion.reports import claims
+from stochmotion.reports.tables import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_welch_interval_matches_welch_s_test():
+    a, b = [3.1, 3.6, 3.3, 3.9], [2.2, 2.9, 2.4]
+    difference, low, high = claims.welch(a, b)
+    assert difference == pytest.approx(sum(a) / 4 - sum(b) / 3)
+    test = stats.ttest_ind(a, b, equal_var=False)
+    # The interval excludes 0 exactly when Welch's two-sided test rejects at 5 %.
+    assert (low > 0) == (test.pvalue < 0.05)
+    # At the interval's edge the t statistic is the 97.5 % quantile: shift b by the lower bound.
+    edge = stats.ttest_ind(a, [x + low for x in b], equal_var=False)
+    assert edge.pvalue == pytest.approx(0.05, rel=1e-6)
+
+
+CLAIM = claims.Claim("c", "A beats B", "table1", "diversity", ("h36m",), "mixmatch", "yan", True, "3.5 vs 0.3")
+
+
+def test_a_verdict_needs_an_interval_that_excludes_zero():
+    assert claims.judge(CLAIM, "s", "h36m", [3.0, 3.1, 3.2], [1.0, 1.1, 1.2]).verdict == "supported"
+    assert claims.judge(CLAIM, "s", "h36m", [1.0, 1.1, 1.2], [3.0, 3.1, 3.2]).verdict == "contradicted"
+    assert claims.judge(CLAIM, "s", "h36m", [1.0, 3.0, 2.0], [2.1, 1.0, 3.1]).verdict.startswith("inconclusive (3")
+    single = claims.judge(CLAIM, "s", "h36m", [3.0], [1.0, 1.1])
+    assert single.verdict == "inconclusive (1 and 2 seeds)" and single.low is None and single.difference == 1.95
+    lower = claims.Claim("d", "A's error is lower", "table2", "80", ("walking",), "mixmatch", "yan", False)
+    judged = claims.judge(lower, "s", "walking", [0.3, 0.31, 0.29], [0.6, 0.62, 0.61])
+    assert judged.verdict == "supported" and judged.difference == pytest.approx(0.31) and judged.low > 0
+
+
+def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_path):
+    runs = tmp_path / "runs"
+    for seed in range(3):
+        walking = {ms: 0.2 + 0.01 * seed for ms in ("80", "160", "320", "400", "560", "1000")}
+        fake_run(
+            runs, f"mm{seed}", "mixmatch", "h36m", seed, diversity=3.0 + 0.1 * seed, euler_error={"walking": walking}
+        )
+        fake_run(runs, f"yan{seed}", "yan", "h36m", seed, diversity=1.0 + 0.2 * seed)
+    fake_run(runs, "mm_cmu", "mixmatch", "cmu", 0, diversity=2.0)
+    out = tmp_path / "out"
+    assert main(["--runs", str(runs), "--out", str(out), "--no-figures"]) == 0
+    with open(out / "claims.csv", newline="") as stream:
+        rows = {(r["id"], r["group"]): r for r in csv.DictReader(stream)}
+    diversity = rows[("diversity_over_yan", "h36m")]
+    assert diversity["verdict"] == "supported" and float(diversity["difference"]) == pytest.approx(1.9)
+    difference, low, high = claims.welch([3.0, 3.1, 3.2], [1.0, 1.2, 1.4])
+    assert float(diversity["low"]) == pytest.approx(low) and float(diversity["high"]) == pytest.approx(high)
+    assert rows[("diversity_over_yan", "cmu")]["verdict"] == "inconclusive (1 and 0 seeds)"
+    # Tables 2-3: each seed's mean over the claim's actions; Yan has no Euler error here.
+    euler = rows[("euler_80_over_yan", "mean over walking, eating, smoking, discussion")]
+    assert euler["verdict"].startswith("inconclusive") and euler["n_better"] == "0"  # no seed has all four actions
+    assert "**supported**" in (out / "claims.md").read_text()
+
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- claims:out -->\nold text\n<!-- /claims:out -->\nrest\n")
+    assert claims.main(["--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert "old text" not in text and text.startswith("intro\n<!-- claims:out -->\n") and text.endswith("rest\n")
+    line = next(line for line in text.splitlines() if "more diverse than Yan" in line and "h36m" in line)
+    assert "**supported**" in line and "difference 1.9" in line and f"[{low:.3g}, {high:.3g}]" in line
+    assert "3 and 3 seeds" in line and "paper: H3.6M 3.52 vs 0.26" in line
+    assert claims.main(["--readme", str(readme)]) == 0 and readme.read_text() == text  # regenerated, the same
+
+
+def test_the_claims_file_names_columns_and_methods_the_tables_have():
+    from stochmotion.reports.tables import table1_spec, table2_spec, table3_spec
+
+    specs = {s.name: s for s in (table1_spec(), table2_spec(("walking",), ("80",)), table3_spec(("w",), ("80",)))}
+    for claim in claims.read_claims(ROOT / claims.CLAIMS_FILE):
+        spec = specs[claim.table]
+        assert {claim.better, claim.worse} <= set(spec.rows), claim
+        if claim.table == "table1":
+            assert claim.column in {c.key for c in spec.groups[0].columns} and set(claim.groups) <= {"h36m", "cmu"}
+        else:
+            assert claim.column in ("80", "160", "320", "400", "560", "1000"), claim
+        assert claim.paper, f"{claim.id}: what the paper prints is the evidence for its direction"
+
+
+def test_a_claims_file_with_a_bad_entry_names_it(tmp_path):
+    path = tmp_path / "claims.yaml"
+    path.write_text("claims:\n  - id: x\n    text: y\n")
+    with pytest.raises(ValueError, match=r"claims.yaml: claim 1 lacks \['better', 'column'"):
+        claims.read_claims(path)
