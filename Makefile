@@ -90,10 +90,10 @@ sweep-table1 sweep-table23 sweep-fig56: $(STAMP)
 
 sweep-table2 sweep-table3: sweep-table23
 
-# make reproduce-cpu [DATASET=h36m|cmu]: resumable; finished steps are not redone.
+# make reproduce-cpu [DATASET=h36m|cmu] [SEEDS=0,1,2]: resumable; finished steps are not redone.
 reproduce-cpu: $(STAMP)
 	$(PY) -m stochmotion.reports.reproduce --scale $(REPRODUCE_SCALE) --dataset $(REPRODUCE_DATASET) \
-		--runs $(RUNS)/$(REPRODUCE_SCALE) --out $(OUT)/$(REPRODUCE_SCALE) $(ARGS)
+		$(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/$(REPRODUCE_SCALE) --out $(OUT)/$(REPRODUCE_SCALE) $(ARGS)
 
 # make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
 # SETTINGS=cpu_long (or cpu_long_short_tf): one teacher-forcing length alone, reported into
@@ -101,7 +101,7 @@ reproduce-cpu: $(STAMP)
 LONG_METHODS := yan,mixmatch
 reproduce-cpu-long: $(STAMP)
 	$(PY) -m stochmotion.reports.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
-		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) --runs $(RUNS)/cpu_long \
+		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) $(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/cpu_long \
 		$(if $(SETTINGS),--settings $(SETTINGS) --out $(OUT)/cpu_long/$(SETTINGS),--out $(OUT)/cpu_long) $(ARGS)
 
 bench: $(STAMP)

@@ -290,3 +290,18 @@ def test_a_record_names_the_versions_that_made_it(tmp_path):
     for package in ("torch", "lightning", "hydra-core", "torchmetrics"):
         assert f"{package} {facts['versions'][package]}" in text
     assert json.loads(json_path.read_text())["invocations"][0]["machine"]["versions"] == facts["versions"]
+
+
+def test_several_seeds_train_side_by_side_each_in_its_own_folder(tmp_path, capsys):
+    args = ["--scale", "smoke", "--dataset", "h36m", "--methods", "yan,none", "--runs", str(tmp_path / "runs")]
+    assert reproduce.main([*args, "--seeds", "0,2", "--jobs", "2", "--dry-run", "--out", str(tmp_path / "o")]) == 0
+    trained = [line for line in capsys.readouterr().out.splitlines() if " train.py " in line]
+    assert len(trained) == 4
+    for seed in (0, 2):
+        for method in ("yan", "none"):
+            directory = reproduce.run_dir(tmp_path / "runs", "h36m", method, seed)
+            assert any(f"seed={seed} " in line and f"hydra.run.dir={directory}" in line for line in trained)
+    assert (
+        reproduce.Reproduction.label("yan", None, 2) == "yan-seed2"
+        and reproduce.Reproduction.label("yan", None) == "yan"
+    )

@@ -142,7 +142,7 @@ class Reproduction:
         scale: Scale,
         runs: Path,
         out: Path,
-        seed: int = 0,
+        seed: int | tuple[int, ...] = 0,
         sources: dict | None = None,
         train_args: tuple = (),
         eval_args: tuple = (),
@@ -153,7 +153,9 @@ class Reproduction:
         jobs: int = 1,
         train_only: bool = False,
     ):
-        self.scale, self.runs, self.out, self.seed = scale, runs, out, seed
+        self.scale, self.runs, self.out = scale, runs, out
+        self.seeds = (seed,) if isinstance(seed, int) else tuple(seed)  # trained side by side, `jobs` at a time
+        self.seed = self.seeds[0]
         self.train_only = train_only  # train the runs, evaluate and report nothing (a later invocation does)
         self.jobs = max(1, jobs)
         self._log_lock = threading.Lock()
@@ -206,14 +208,17 @@ class Reproduction:
         """The experiments trained side by side (None: the scale's own, in the flat layout)."""
         return self.scale.settings or (None,)
 
-    def run_dir(self, dataset: str, method: str, setting: str | None) -> Path:
-        return run_dir(self.runs, dataset, method, self.seed, setting)
+    def run_dir(self, dataset: str, method: str, setting: str | None, seed: int | None = None) -> Path:
+        return run_dir(self.runs, dataset, method, self.seed if seed is None else seed, setting)
 
     @staticmethod
-    def label(method: str, setting: str | None) -> str:
-        return f"{setting}/{method}" if setting else method
+    def label(method: str, setting: str | None, seed: int = 0) -> str:
+        """The method's name in the record: `<setting>/<method>`, with `-seed<n>` for seeds other than 0."""
+        return (f"{setting}/{method}" if setting else method) + (f"-seed{seed}" if seed else "")
 
-    def train_command(self, dataset: str, method: str, directory: Path, setting: str | None = None) -> list[str]:
+    def train_command(
+        self, dataset: str, method: str, directory: Path, setting: str | None = None, seed: int | None = None
+    ) -> list[str]:
         curves = self.wants_curves(dataset, method)
         return [
             sys.executable,
@@ -221,7 +226,7 @@ class Reproduction:
             f"experiment={setting or self.scale.experiment}",
             f"data={dataset}",
             f"conditioning={method}",
-            f"seed={self.seed}",
+            f"seed={self.seed if seed is None else seed}",
             f"hydra.run.dir={quoted(directory)}",
             *(["callbacks=[default,training_curves]", *self.scale.curves_train] if curves else []),
             *self.scale.train,
@@ -229,11 +234,14 @@ class Reproduction:
             *self.train_args,
         ]
 
-    def train(self, dataset: str, method: str, setting: str | None = None, env: dict | None = None) -> bool:
+    def train(
+        self, dataset: str, method: str, setting: str | None = None, env: dict | None = None, seed: int | None = None
+    ) -> bool:
         from stochmotion.reports.discovery import ATTEMPT, training_status
 
-        directory = self.run_dir(dataset, method, setting)
-        label = self.label(method, setting)
+        seed = self.seed if seed is None else seed
+        directory = self.run_dir(dataset, method, setting, seed)
+        label = self.label(method, setting, seed)
         status = training_status(directory)["status"] if directory.exists() else "absent"
         if status == "finished":
             print(f"= {directory}: trained already")
@@ -245,20 +253,23 @@ class Reproduction:
             aside = directory.with_name(f"{directory.name}{ATTEMPT}{time.strftime('%Y%m%d-%H%M%S')}")
             shutil.move(directory, aside)
             print(f"= {directory}: {status} without a checkpoint, moved to {aside}")
-        return self.step("train", dataset, label, self.train_command(dataset, method, directory, setting), env)
+        return self.step("train", dataset, label, self.train_command(dataset, method, directory, setting, seed), env)
 
-    def evaluate(self, dataset: str, method: str, setting: str | None = None) -> None:
-        directory = self.run_dir(dataset, method, setting)
+    def evaluate(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
+        seed = self.seed if seed is None else seed
+        directory = self.run_dir(dataset, method, setting, seed)
         if (directory / "eval" / "metrics.json").is_file():
             print(f"= {directory}: evaluated already")
             return
         overrides = [*self.eval_args, *(["overwrite=true"] if (directory / "eval" / "samples.npz").exists() else [])]
-        self.step("evaluate", dataset, self.label(method, setting), evaluate_command(directory, self.scale, overrides))
+        label = self.label(method, setting, seed)
+        self.step("evaluate", dataset, label, evaluate_command(directory, self.scale, overrides))
 
-    def quality_curves(self, dataset: str, method: str, setting: str | None = None) -> None:
+    def quality_curves(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
         from stochmotion.evaluation.curves import CURVES_FILE, checkpoint_step, read_curves
 
-        directory = self.run_dir(dataset, method, setting)
+        seed = self.seed if seed is None else seed
+        directory = self.run_dir(dataset, method, setting, seed)
         # A checkpoint without a step in its name has no row (the curves skip it).
         steps = {
             s for p in (directory / "checkpoints" / "periodic").glob("*.ckpt") if (s := checkpoint_step(p)) is not None
@@ -275,28 +286,29 @@ class Reproduction:
             *self.scale.curves,
             str(directory),
         ]
-        self.step("curves", dataset, self.label(method, setting), command)
+        self.step("curves", dataset, self.label(method, setting, seed), command)
 
-    def after_training(self, dataset: str, method: str, setting: str | None) -> None:
-        self.evaluate(dataset, method, setting)
+    def after_training(self, dataset: str, method: str, setting: str | None, seed: int | None = None) -> None:
+        self.evaluate(dataset, method, setting, seed)
         if self.wants_curves(dataset, method):
-            self.quality_curves(dataset, method, setting)
+            self.quality_curves(dataset, method, setting, seed)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
         for baseline in () if self.train_only else baselines():
             self.baseline(dataset, baseline)
-        runs = [(setting, method) for setting in self.settings() for method in methods]
+        # Seed-major: the first seed of every method finishes before the next seed starts.
+        runs = [(setting, method, seed) for seed in self.seeds for setting in self.settings() for method in methods]
         if self.jobs == 1:
-            for setting, method in runs:
-                if (self.train(dataset, method, setting) or self.dry_run) and not self.train_only:
-                    self.after_training(dataset, method, setting)
+            for setting, method, seed in runs:
+                if (self.train(dataset, method, setting, seed=seed) or self.dry_run) and not self.train_only:
+                    self.after_training(dataset, method, setting, seed)
             return
         env = thread_env(self.jobs)  # N trainings at a time, each with its share of the cores
         with ThreadPoolExecutor(max_workers=self.jobs) as pool:
-            trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env), runs))
-        for (setting, method), done in zip(runs, trained):
+            trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env, run[2]), runs))
+        for (setting, method, seed), done in zip(runs, trained):
             if (done or self.dry_run) and not self.train_only:
-                self.after_training(dataset, method, setting)
+                self.after_training(dataset, method, setting, seed)
 
     # -- record
     def report(self) -> None:
@@ -457,6 +469,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{','.join(variants)} (trained only when named)",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", help="comma-separated seeds trained side by side (replaces --seed), e.g. 0,1,2")
     parser.add_argument("--runs", help="where the runs go (default runs/SCALE)")
     parser.add_argument("--out", help="where tables, figures and the record go (default reports/SCALE)")
     parser.add_argument(
@@ -512,7 +525,7 @@ def main(argv: list[str] | None = None) -> int:
         scale,
         runs,
         out,
-        args.seed,
+        tuple(int(s) for s in args.seeds.split(",")) if args.seeds else args.seed,
         sources,
         tuple(args.train_arg),
         tuple(args.eval_arg),
