@@ -305,3 +305,15 @@ def test_several_seeds_train_side_by_side_each_in_its_own_folder(tmp_path, capsy
         reproduce.Reproduction.label("yan", None, 2) == "yan-seed2"
         and reproduce.Reproduction.label("yan", None) == "yan"
     )
+
+
+def test_the_capacity_point_is_a_setting_trained_only_when_named(tmp_path, capsys):
+    args = ["--scale", "cpu_long", "--dataset", "h36m", "--methods", "yan,mixmatch", "--dry-run"]
+    args += ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    assert reproduce.main(args) == 0
+    assert "cpu_long_short_tf_h256" not in capsys.readouterr().out  # not by default
+    assert reproduce.main([*args, "--settings", "cpu_long_short_tf_h256"]) == 0
+    trained = [line for line in capsys.readouterr().out.splitlines() if " train.py " in line]
+    assert len(trained) == 2 and all("experiment=cpu_long_short_tf_h256 " in line for line in trained)
+    cfg = compose_train("experiment=cpu_long_short_tf_h256")
+    assert cfg.model.hidden_size == 256 and cfg.model.teacher_forcing_epochs == 2 and cfg.trainer.max_steps == 20000

@@ -506,10 +506,10 @@ def main(argv: list[str] | None = None) -> int:
     scale = SCALES[args.scale]
     if args.settings:
         settings = tuple(s for s in args.settings.split(",") if s)
-        if not settings or set(settings) - set(scale.settings):
+        if not settings or set(settings) - set(scale.settings) - set(scale.extra_settings):
             print(
                 f"error: --settings {args.settings}: "
-                f"the {scale.name} scale has {', '.join(scale.settings) or 'no settings'}",
+                f"the {scale.name} scale has {', '.join(scale.settings + scale.extra_settings) or 'no settings'}",
                 file=sys.stderr,
             )
             return 2

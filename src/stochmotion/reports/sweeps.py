@@ -63,6 +63,8 @@ class Scale:
     curves: tuple[str, ...] = ()  # python -m stochmotion.evaluation.curves options
     # Experiments the reproduction trains side by side, each its own table (default: `experiment`).
     settings: tuple[str, ...] = ()
+    # Further experiments of the scale, trained only when `--settings` names them.
+    extra_settings: tuple[str, ...] = ()
 
 
 SCALES: dict[str, Scale] = {
@@ -89,6 +91,7 @@ SCALES: dict[str, Scale] = {
         evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
         curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
         settings=("cpu_long", "cpu_long_short_tf"),
+        extra_settings=("cpu_long_short_tf_h256",),  # the capacity point: 256 units
     ),
     # Minutes in all, for tests of the machinery: the numbers mean nothing.
     "smoke": Scale(
