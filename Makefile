@@ -14,7 +14,9 @@ CACHE ?= .cache/stochmotion
 RUNS ?= runs
 OUT ?= reports
 ARGS ?=
-# Sweeps (sweeps/*.yaml) and the CPU-scale reproduction; see docs/reports.md.
+# Sweeps (sweeps/*.yaml) and the CPU-scale reproduction; see docs/reports.md. SCALE and
+# REPRODUCE_SCALE name a scale: an experiment with a `scale:` block, conf/experiment/<scale>.yaml,
+# which holds all its options (training, `eval:`, the drivers'); nothing of a scale is set here.
 SCALE ?= cpu_small
 FORCE ?=
 JOBS ?= 1
@@ -98,6 +100,8 @@ reproduce-cpu: $(STAMP)
 # make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
 # SETTINGS=cpu_long (or cpu_long_short_tf): one teacher-forcing length alone, reported into
 # reports/cpu_long/<setting>/ (about 100 minutes on 2 cores for Yan and Mix-and-Match).
+# LONG_METHODS: what this target trains unless METHODS is given; a Makefile default, not a scale's
+# (the driver trains every method at any scale unless --methods says otherwise).
 LONG_METHODS := yan,mixmatch
 reproduce-cpu-long: $(STAMP)
 	$(PY) -m stochmotion.reports.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \

@@ -1,9 +1,13 @@
 # python evaluate.py run_dir=RUN                        -> RUN/eval/{metrics.json,samples.npz}
 # python evaluate.py baseline=zero_velocity data=h36m   -> the Hydra run dir
+# The evaluation options from `k` on (and `evaluators`) are a scale's: a run's config.yaml holds
+# its experiment's `eval:` block (conf/experiment/*.yaml), whose values replace the ones here
+# unless the command line gives them (stochmotion.scales).
 defaults:
   - paths: default
   - data: h36m
   - baseline: null
+  - evaluators: cpu  # the learned evaluators' sizes (conf/evaluators/; `evaluators=paper`)
   - _self_
 
 # A training run directory (train.py's output) to evaluate; its own data config is used.
@@ -15,6 +19,9 @@ checkpoint: null
 checkpoint_choice: last
 # Where the run's data lives now, if it moved (replaces the run's data.source).
 data_source: null
+# An experiment (conf/experiment/<scale>.yaml) whose `eval:` block gives the options below, e.g.
+# for a baseline (`scale=smoke`); null: a run's own block (its config.yaml), or none. The command line wins.
+scale: null
 
 k: 50                 # samples per condition
 n_conditions: 50      # conditions of the sample-based metrics (N)

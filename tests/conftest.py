@@ -57,22 +57,9 @@ def shares_a_fixture_of(module: pytest.Module, item: pytest.Item) -> bool:
     )
 
 
-# The overrides of a tiny train.py run on the synthetic data (two epochs of two steps).
-TINY_TRAIN = (
-    "experiment=smoke",
-    "data.n_predicted=8",
-    "data.batch_size=16",
-    "data.windows_per_epoch=32",
-    "data.val_windows=16",
-    "data.synthetic.n_train=40",
-    "data.synthetic.n_val=8",
-    "data.synthetic.n_test=8",
-    "model.hidden_size=16",
-    "trainer.max_epochs=2",
-    "trainer.enable_progress_bar=false",
-    "trainer.enable_model_summary=false",
-    "callbacks.periodic_checkpoint.every_n_train_steps=2",
-)
+# The overrides of a tiny train.py run on the synthetic data (two epochs of two steps): the tests'
+# one tiny experiment, conf/experiment/tiny.yaml (experiment=smoke shrunk; smoke's `eval:` block).
+TINY_TRAIN = ("experiment=tiny",)
 
 CHECKOUT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("STOCHMOTION_DATA", CHECKOUT / ".." / "shared" / "data"))

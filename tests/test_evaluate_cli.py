@@ -9,8 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from conftest import small_h36m_files, write_release
 from scripts import run_script
+
+from stochmotion import scales
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -123,3 +126,38 @@ def test_real_motion_gives_the_zero_velocity_schema_with_the_true_futures(small_
     samples = np.load(tmp_path / "real_motion" / "samples.npz")
     assert np.array_equal(samples["pred_quat"][:, 0], samples["gt_quat"])
     assert all(errors["80"] < 1e-5 for errors in real["euler_error"].values())
+
+
+def test_a_run_is_evaluated_with_its_experiments_eval_block_unless_the_command_line_says(deterministic_run, tmp_path):
+    run = tmp_path / "none"
+    shutil.copytree(deterministic_run, run)
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["eval"] == scales.eval_block("smoke")  # saved by train.py with the rest of the config
+    plain = run_script(["evaluate.py", f"run_dir={run}"], cwd=ROOT)  # no options: the run's own
+    assert plain.returncode == 0, plain.stderr[-2000:]
+    metrics = json.loads((run / "eval" / "metrics.json").read_text())
+    assert (metrics["k"], metrics["n_conditions"]) == (4, 6) and metrics["config"]["inception"] is False
+    assert metrics["quality"] is None and metrics["inception_score"] is None
+    flagged = run_script(["evaluate.py", f"run_dir={run}", "k=3", "overwrite=true"], cwd=ROOT)
+    assert flagged.returncode == 0, flagged.stderr[-2000:]
+    metrics = json.loads((run / "eval" / "metrics.json").read_text())
+    assert (metrics["k"], metrics["n_conditions"]) == (3, 6)  # the command line wins, the rest stays the run's
+    # A run saved before there were `eval:` blocks takes an experiment's with scale=.
+    (run / "config.yaml").write_text(yaml.safe_dump({k: v for k, v in config.items() if k != "eval"}))
+    named = run_script(["evaluate.py", f"run_dir={run}", "scale=smoke", "n_conditions=5", "overwrite=true"], cwd=ROOT)
+    assert named.returncode == 0, named.stderr[-2000:]
+    metrics = json.loads((run / "eval" / "metrics.json").read_text())
+    assert (metrics["k"], metrics["n_conditions"], metrics["quality"]) == (4, 5, None)
+    (run / "config.yaml").write_text(yaml.safe_dump({**config, "eval": {"n_condition": 5}}))
+    typo = run_script(["evaluate.py", f"run_dir={run}", "overwrite=true"], cwd=ROOT)
+    assert typo.returncode == 1 and "['n_condition'] in `eval:` are not options of evaluate.py" in typo.stderr
+
+
+def test_a_baseline_takes_an_experiments_eval_block_with_scale(small_h36m, tmp_path):
+    out = tmp_path / "zero_velocity"
+    common = ["data=h36m", f"data.source={small_h36m}", f"data.cache_dir={tmp_path / 'c'}", f"hydra.run.dir={out}"]
+    done = run_script(["evaluate.py", "baseline=zero_velocity", *common, "scale=smoke", "n_conditions=5"], cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert (metrics["k"], metrics["n_conditions"], metrics["inception_score"], metrics["quality"]) == (4, 5, None, None)
+    assert np.load(out / "samples.npz")["euler_pred_expmap"].shape[1] == 4  # smoke's euler_k

@@ -22,9 +22,9 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from scripts import run_script
 
+from stochmotion import scales
 from stochmotion.reports import reproduce
 from stochmotion.reports.sweeps import (
-    SCALES,
     available_sweeps,
     load_sweep,
     main,
@@ -43,7 +43,7 @@ def compose_train(*overrides: str):
 
 def sweep_jobs(name: str, scale: str, seeds: str) -> list[list[str]]:
     """The jobs Hydra's basic sweeper makes of a sweep file at a scale, seeds from the command line."""
-    base = [f"hydra.searchpath=[file://{ROOT}]", f"+sweeps={name}", f"experiment={SCALES[scale].experiment}"]
+    base = [f"hydra.searchpath=[file://{ROOT}]", f"+sweeps={name}", f"experiment={scales.load(scale).experiment}"]
     cfg = compose_train(*base)
     params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()] + [f"seed={seeds}"]
     jobs = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(params), None)[0]
@@ -75,7 +75,7 @@ def test_every_sweep_expands_to_its_axes_and_every_job_composes(scale):
 
 
 def test_jobs_run_in_parallel_with_joblib_or_on_slurm(tmp_path):
-    sweep, scale = load_sweep("table1"), SCALES["paper"]
+    sweep, scale = load_sweep("table1"), scales.load("paper")
     local = train_command(sweep, scale, "0,1,2", tmp_path, launcher="local", jobs=3)
     assert "hydra/launcher=local_parallel" in local and "hydra.launcher.n_jobs=3" in local and "seed=0,1,2" in local
     cfg = compose_train("hydra/launcher=local_parallel", "hydra.launcher.n_jobs=3")
@@ -124,7 +124,7 @@ def test_a_multirun_sweeps_seeds_into_named_run_directories(release, tmp_path):
     sweep_dir = tmp_path / "table1"
     command = train_command(
         load_sweep("table1"),
-        SCALES["smoke"],
+        scales.load("smoke"),
         "0,1",
         sweep_dir,
         overrides=[
@@ -190,7 +190,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
 
     # An interrupted run continues from last.ckpt; one that left no checkpoint starts again.
     steps = []
-    repro = reproduce.Reproduction(SCALES["smoke"], tmp_path / "runs", tmp_path / "out")
+    repro = reproduce.Reproduction(scales.load("smoke"), tmp_path / "runs", tmp_path / "out")
     repro.step = lambda kind, dataset, method, command, env=None: steps.append((kind, command)) or True
     (run / "metrics.json").unlink()
     assert repro.train("h36m", "none") and steps[-1][0] == "resume" and f"resume={run}" in steps[-1][1]
@@ -201,7 +201,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
 
 
 def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(tmp_path, capsys):
-    scale = dataclasses.replace(SCALES["smoke"], settings=("smoke", "cpu_small"))
+    scale = dataclasses.replace(scales.load("smoke"), settings=("smoke", "cpu_small"))
     reproduction = reproduce.Reproduction(scale, tmp_path / "runs", tmp_path / "out", dry_run=True, jobs=2)
     reproduction.dataset("h36m", ("yan", "mixmatch"))
     printed = capsys.readouterr().out.splitlines()

@@ -40,3 +40,19 @@ trainer:
 callbacks:
   periodic_checkpoint:
     every_n_train_steps: 2000
+
+# evaluate.py's options for these runs (and those of cpu_long_short_tf*, which build on this
+# file); the command line overrides them. As cpu_small's. See stochmotion.scales.
+eval:
+  k: 50
+  n_conditions: 50
+  euler_k: 50
+  quality_n: 2000
+
+# The scale cpu_long of the reproduction (`--scale cpu_long`, `make reproduce-cpu-long`): Human3.6M
+# under its two teacher-forcing lengths, side by side, and the capacity point when named.
+scale:
+  seeds: [0]
+  settings: [cpu_long, cpu_long_short_tf]
+  extra_settings: [cpu_long_short_tf_h256]  # 256 units: trained only with --settings cpu_long_short_tf_h256
+  curves: {n_conditions: 50, k: 50, quality_n: 500, quality_epochs: 5}

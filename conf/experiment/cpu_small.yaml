@@ -35,3 +35,18 @@ trainer:
 callbacks:
   periodic_checkpoint:
     every_n_train_steps: 250
+
+# evaluate.py's options for these runs (`python evaluate.py run_dir=RUN` takes them from the run's
+# config.yaml; the command line overrides them): K = 50 samples of N = 50 conditions, 50 samples
+# per Euler window, Quality on 2000 real and 2000 generated motions. Sizes of the learned
+# evaluators: conf/evaluators/cpu.yaml (evaluate.yaml's default). See stochmotion.scales.
+eval:
+  k: 50
+  n_conditions: 50
+  euler_k: 50
+  quality_n: 2000
+
+# The scale cpu_small of the sweeps and of the reproduction (`--scale cpu_small`, docs/reports.md).
+scale:
+  seeds: [0]
+  curves: {n_conditions: 50, k: 50, quality_n: 500, quality_epochs: 5}  # the Quality curves of Fig. 6

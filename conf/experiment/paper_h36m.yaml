@@ -35,3 +35,13 @@ trainer:
 callbacks:
   periodic_checkpoint:
     every_n_train_steps: 10000
+
+# evaluate.py's options for these runs (and for paper and paper_cmu, which build on this file);
+# the command line overrides them: Quality on 25000 real and 25000 generated motions (SPEC 5).
+# The learned evaluators keep conf/evaluators/cpu.yaml's sizes (evaluate.yaml's default), as every
+# evaluation has so far; `evaluators: paper` here would train HCN's widths. See stochmotion.scales.
+eval:
+  k: 50
+  n_conditions: 50
+  euler_k: 50
+  quality_n: 25000

@@ -32,23 +32,13 @@ ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 STEPS_PER_EPOCH = 4
 BATCH = 16  # the global batch: 8 windows per rank
-TINY = (
-    "experiment=smoke",
-    "data.n_predicted=8",
+TINY = (  # the tests' tiny experiment (conf/experiment/tiny.yaml), 4 steps an epoch, deterministic
+    "experiment=tiny",
     f"data.batch_size={BATCH}",
     f"data.windows_per_epoch={BATCH * STEPS_PER_EPOCH}",
-    "data.val_windows=16",
-    "data.synthetic.n_train=40",
-    "data.synthetic.n_val=8",
-    "data.synthetic.n_test=8",
-    "model.hidden_size=16",
     "model.curriculum.end_step=4",
-    "trainer.max_epochs=2",
     "trainer.max_time=null",
     "trainer.deterministic=true",
-    "trainer.enable_progress_bar=false",
-    "trainer.enable_model_summary=false",
-    "callbacks.periodic_checkpoint.every_n_train_steps=2",
     "distributed.timeout_s=60",
 )
 DDP = ("trainer=ddp", "trainer.accelerator=cpu", "trainer.devices=2")

@@ -22,21 +22,13 @@ from scripts import ScriptProcess, run_script, start_script
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 STEPS_PER_EPOCH = 8  # windows_per_epoch / batch_size
-TINY = (
-    "experiment=smoke",
-    "data.n_predicted=8",
-    "data.batch_size=16",
-    f"data.windows_per_epoch={16 * STEPS_PER_EPOCH}",
+TINY = (  # the tests' tiny experiment (conf/experiment/tiny.yaml), 8 steps an epoch, deterministic
+    "experiment=tiny",
+    f"data.windows_per_epoch={16 * STEPS_PER_EPOCH}",  # batches of 16
     "data.val_windows=32",
-    "data.synthetic.n_train=40",
-    "data.synthetic.n_val=8",
-    "data.synthetic.n_test=8",
-    "model.hidden_size=16",
     "trainer.max_epochs=3",
     "trainer.max_time=null",
     "trainer.deterministic=true",
-    "trainer.enable_progress_bar=false",
-    "trainer.enable_model_summary=false",
     "callbacks.periodic_checkpoint.every_n_train_steps=1",
 )
 ENV = {

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -55,6 +56,7 @@ from stochmotion.evaluators.windows import evaluation_sequences, quality_split
 from stochmotion.files import atomic_path, write_text_atomically
 from stochmotion.geometry import quat_to_release
 from stochmotion.methods import strip_report
+from stochmotion.scales import with_eval_options
 from stochmotion.skeleton import H36M_POSITION_JOINTS, Skeleton, in_frame_chunks
 
 log = logging.getLogger(__name__)
@@ -510,8 +512,14 @@ def _euler(method: Method, datamodule: MotionDataModule, t: int, options: Evalua
 # ---------------------------------------------------------------------------- entries
 
 
-def evaluate(cfg: DictConfig) -> dict:
-    """Entry of evaluate.py: a training run (`run_dir=`) or an untrained baseline (`baseline=`)."""
+def evaluate(cfg: DictConfig, command_line: Sequence[str] = (), conf: Path | None = None) -> dict:
+    """Entry of evaluate.py: a training run (`run_dir=`) or an untrained baseline (`baseline=`).
+
+    The options of `cfg` that `command_line` (its overrides) does not set come from the `eval:`
+    block of the run's config.yaml, or of the experiment `scale=` names (`stochmotion.scales`);
+    `conf`: the folder of evaluate.yaml (default: the checkout's conf/).
+    """
+    cfg = with_eval_options(cfg, command_line, conf)
     options = EvaluationOptions(**{key: cfg[key] for key in EvaluationOptions.__dataclass_fields__ if key in cfg})
     if cfg.get("run_dir"):
         run_dir = Path(cfg.run_dir).resolve()
@@ -539,7 +547,8 @@ def evaluate(cfg: DictConfig) -> dict:
     else:
         raise ValueError("evaluate.py needs a method: run_dir=RUN (a training run) or baseline=zero_velocity")
     if options.inception:
-        extras["inception"] = action_classifier(datamodule, cfg.paths.cache_dir).predict_proba
+        sizes = OmegaConf.select(cfg, "evaluators.action")
+        extras["inception"] = action_classifier(datamodule, cfg.paths.cache_dir, sizes).predict_proba
     if options.quality:
         extras["quality"] = quality_hook(generators, output_dir / "quality", cfg, datamodule)
     metrics, samples = evaluate_method(method, datamodule, options, extras)
@@ -602,13 +611,22 @@ def load_run(run_dir: Path, checkpoint: str | None, data_source: str | None, cho
     return method, datamodule, run_metrics, periodic + [chosen]
 
 
-def action_classifier(datamodule: MotionDataModule, cache_dir: str):
-    """The cached (or freshly trained) action classifier of the dataset, for the Inception Score."""
-    from stochmotion.evaluators.action import load_or_train
+def action_classifier(datamodule: MotionDataModule, cache_dir: str, sizes: Mapping | None = None):
+    """The cached (or freshly trained) action classifier of the dataset, for the Inception Score.
+
+    sizes: `ActionClassifierConfig`'s fields (conf/evaluators/<name>.yaml's `action:`; None: its defaults).
+    """
+    from stochmotion.evaluators.action import ActionClassifierConfig, load_or_train
 
     datamodule.setup("fit")
     label_source = "mode" if datamodule.dataset == "synthetic" else "action"
-    return load_or_train(datamodule, cache_dir, seed=0, label_source=label_source)
+    config = ActionClassifierConfig(**plain(sizes))
+    return load_or_train(datamodule, cache_dir, config, seed=0, label_source=label_source)
+
+
+def plain(sizes: Mapping | None) -> dict:
+    """A config node (or None) as a plain dict of a classifier config's fields."""
+    return cast(dict, OmegaConf.to_container(sizes) if isinstance(sizes, DictConfig) else dict(sizes or {}))
 
 
 def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: DictConfig, datamodule: MotionDataModule):
@@ -622,9 +640,10 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
     most one fold a sequence); both classes are read through the data's `EvaluatorInput`, as the
     action classifier reads them.
     """
-    from stochmotion.evaluators.quality import train_quality_classifier
+    from stochmotion.evaluators.quality import QualityClassifierConfig, train_quality_classifier
 
     inputs = evaluator_input(datamodule)
+    config = QualityClassifierConfig(**plain(OmegaConf.select(cfg, "evaluators.quality")))
 
     def compute(conditions: Conditions):
         t, horizon = conditions.obs_quat.shape[1], conditions.gt_quat.shape[1]
@@ -646,6 +665,7 @@ def quality_hook(generators: list[tuple[str, Method]], output_dir: Path, cfg: Di
             split.real_futures(conditions.sequences),
             generated,
             seed=seed,
+            config=config,
             checkpoint_names=[name for name, _ in generators],
             output_dir=output_dir,
             overwrite=bool(cfg.get("overwrite", False)),

@@ -9,7 +9,8 @@ on Human3.6M, the synthetic data and CMU). `ActionClassifier` takes quaternions 
 the whole skeleton and converts them itself, or positions already converted (N, T, J', 3).
 
 Network: `stochmotion.evaluators.hcn.HCN`, widths configurable (`ActionClassifierConfig.channels`):
-HCN's own at paper scale, half of that at CPU scale (`SCALES`).
+HCN's own at paper scale, half of that at CPU scale (conf/evaluators/{paper,cpu}.yaml's `action:`;
+the CPU sizes are also `ActionClassifierConfig`'s defaults).
 
 Training (`load_or_train`): real training windows of a `MotionDataModule` (the last
 ``n_frames`` frames of each window, i.e. its future when ``n_frames == n_predicted``),
@@ -105,22 +106,6 @@ class ActionClassifierConfig:
 
     def to_dict(self) -> dict:
         return {**dataclasses.asdict(self), "channels": list(self.channels)}
-
-
-SCALES: dict[str, ActionClassifierConfig] = {
-    # A few minutes on a 2-core CPU.
-    "cpu": ActionClassifierConfig(),
-    # HCN's widths, many more windows and epochs (a GPU: --device cuda).
-    "paper": ActionClassifierConfig(
-        channels=(64, 32, 32, 64, 128, 256),
-        hidden=256,
-        dropout=0.5,
-        epochs=30,
-        lr=1e-3,
-        n_train_windows=50_000,
-        n_val_windows=5000,
-    ),
-}
 
 
 class ActionClassifier(nn.Module):

@@ -5,7 +5,9 @@
 
 `action` trains (or loads from the cache) a dataset's action classifier, for the Inception
 Score; `quality` trains the real-vs-generated classifier of one method (Quality = 1 - its
-held-out accuracy). Both print one `error:` line and exit 1 on bad input.
+held-out accuracy). `--scale NAME` takes the sizes of conf/evaluators/NAME.yaml (cpu, paper) in
+the checkout (run from the repository root, or set $STOCHMOTION_ROOT). Both print one `error:`
+line and exit 1 on bad input.
 """
 
 from __future__ import annotations
@@ -21,16 +23,25 @@ import numpy as np
 import torch
 
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluators.action import LABEL_SOURCES, SCALES, load_or_train
+from stochmotion.evaluators.action import LABEL_SOURCES, ActionClassifierConfig, load_or_train
 from stochmotion.evaluators.common import METADATA_FILE, random_indices
 from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.evaluators.quality import (
-    QUALITY_SCALES,
+    QualityClassifierConfig,
     concatenate_generated,
     real_motions,
     train_quality_classifier,
 )
-from stochmotion.project import default_cache_dir
+from stochmotion.project import ProjectRootError, default_cache_dir
+from stochmotion.scales import evaluator_names, evaluator_sizes
+
+
+def _size_names() -> tuple[str, ...] | None:
+    """The sizes of conf/evaluators/ as --scale's choices (None outside a checkout: the error comes later)."""
+    try:
+        return evaluator_names()
+    except ProjectRootError:
+        return None
 
 
 def _positive(text: str) -> int:
@@ -52,7 +63,12 @@ def action_main(argv: list[str] | None = None) -> int:
         default=default_cache_dir(),
         help="default: $STOCHMOTION_CACHE or .cache/stochmotion",
     )
-    parser.add_argument("--scale", default="cpu", choices=sorted(SCALES), help="sizes and widths (default cpu)")
+    parser.add_argument(
+        "--scale",
+        default="cpu",
+        choices=_size_names(),
+        help="sizes and widths: conf/evaluators/SCALE.yaml (default cpu)",
+    )
     parser.add_argument("--epochs", type=_positive, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -114,7 +130,7 @@ def action_main(argv: list[str] | None = None) -> int:
         if value is not None
     }
     try:
-        config = dataclasses.replace(SCALES[args.scale], **overrides)
+        config = dataclasses.replace(ActionClassifierConfig(**evaluator_sizes(args.scale)["action"]), **overrides)
         # Real clips need no observed part before them (more windows); the synthetic
         # sequences are generated with the data module's observed part, then a mode.
         observed: dict[str, Any] = {} if args.dataset == "synthetic" else {"n_observed": 0}
@@ -129,7 +145,7 @@ def action_main(argv: list[str] | None = None) -> int:
         )
         labels = args.labels or ("mode" if args.dataset == "synthetic" else "action")
         classifier = load_or_train(datamodule, args.cache_dir, config, args.seed, labels, args.retrain, args.device)
-    except (ValueError, FileNotFoundError, DataFormatError, DataSourceError) as error:
+    except (ValueError, FileNotFoundError, DataFormatError, DataSourceError, ProjectRootError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
     metadata = classifier.metadata
@@ -192,7 +208,9 @@ def quality_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--split", default="train", choices=("train", "val"), help="with --dataset: which split")
     parser.add_argument("--key", default=None, help="array name inside .pt dicts / .npz files")
     parser.add_argument("--out", required=True, help="output folder for model.pt, metadata.json, curve.csv")
-    parser.add_argument("--scale", default="cpu", choices=sorted(QUALITY_SCALES))
+    parser.add_argument(
+        "--scale", default="cpu", choices=_size_names(), help="sizes: conf/evaluators/SCALE.yaml (default cpu)"
+    )
     parser.add_argument("--n-per-class", type=int, default=None, help="default: the scale's (2000 cpu, 25000 paper)")
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
@@ -211,7 +229,7 @@ def quality_main(argv: list[str] | None = None) -> int:
     if args.real is None and args.dataset is None:
         parser.error("give --real (a file of real motions) or --dataset (draw them from a dataset), or both")
     try:
-        config = QUALITY_SCALES[args.scale]
+        config = QualityClassifierConfig(**evaluator_sizes(args.scale)["quality"])
         if args.n_per_class is not None:
             config = dataclasses.replace(config, n_per_class=args.n_per_class)
         parts = [load_motions(path, args.key) for path in args.generated]
@@ -254,6 +272,7 @@ def quality_main(argv: list[str] | None = None) -> int:
         FileExistsError,
         DataFormatError,
         DataSourceError,
+        ProjectRootError,
     ) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1

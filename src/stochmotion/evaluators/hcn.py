@@ -13,7 +13,7 @@ the positions and one on their temporal difference (velocity in m/s), each
 then the streams are concatenated on channels -> conv5, conv6 (3x3, max-pooled) -> fc7 ->
 fc8 (logits over the classes). Widths are configurable (`ActionClassifierConfig.channels`):
 HCN's own (64, 32, 32, 64, 128, 256; fc7 256) at paper scale, half of that at CPU scale
-(`SCALES`). Unlike HCN, each stream starts with a BatchNorm over the three coordinates:
+(conf/evaluators/*.yaml). Unlike HCN, each stream starts with a BatchNorm over the three coordinates:
 without it training sat at chance for several epochs.
 """
 

@@ -8,8 +8,9 @@ Data. ``n`` generated motions taken from several training checkpoints of the met
 (training keeps ``checkpoints/periodic/*.ckpt`` for this; sampling them is done by the
 caller) plus the same number ``n`` of real ones; unequal numbers are an error. Pass the
 generated motions as a list with one tensor per checkpoint: `concatenate_generated`
-stacks them and the metadata records how many came from each. Sizes (`QUALITY_SCALES`):
-25,000 + 25,000 at paper scale, 2,000 + 2,000 at CPU scale.
+stacks them and the metadata records how many came from each. Sizes (conf/evaluators/*.yaml's
+`quality:`; the CPU ones are also `QualityClassifierConfig`'s defaults): 25,000 + 25,000 at paper
+scale, 2,000 + 2,000 at CPU scale.
 
 Held-out split. By default a stratified, seeded ``held_out_fraction`` of each class. With
 ``groups`` (one id per motion, real ones first), whole groups are held out instead, seeded,
@@ -101,12 +102,6 @@ class QualityClassifierConfig:
     def __post_init__(self) -> None:
         if min(self.n_per_class, self.hidden_size, self.n_layers, self.epochs, self.batch_size) < 1:
             raise ValueError(f"invalid quality classifier config: {self}")
-
-
-QUALITY_SCALES: dict[str, QualityClassifierConfig] = {
-    "cpu": QualityClassifierConfig(),
-    "paper": QualityClassifierConfig(n_per_class=25_000, hidden_size=512, epochs=20, batch_size=128),
-}
 
 
 class QualityClassifier(nn.Module):

@@ -14,7 +14,9 @@ step is a plain `train.py` / `evaluate.py` / `python -m stochmotion.evaluation.c
 printed before it runs. Then it writes the
 tables and figures (`python -m stochmotion.reports`) and a record of the reproduction.
 
-A scale with several settings (`Scale.settings`, e.g. cpu_long: two teacher-forcing lengths)
+A scale is an experiment with a `scale:` block (conf/experiment/<scale>.yaml, stochmotion.scales),
+which gives, with its `eval:` block, the options of every command below. A scale with several
+settings (`scale.settings`, e.g. cpu_long: two teacher-forcing lengths)
 trains every method under each of them, in `RUNS/<dataset>/<experiment>/<method>-seed<seed>/`;
 the report gives one table per setting. `--settings A` trains and reports setting A alone, into
 `OUT/A/` by default (`reports/cpu_long/cpu_long/`), so that the settings of a scale too long for
@@ -56,17 +58,11 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from stochmotion import methods as registry
+from stochmotion import scales
 from stochmotion.files import shown, shown_in
 from stochmotion.project import project_root, versions
-from stochmotion.reports.sweeps import (
-    SCALES,
-    Scale,
-    baseline_command,
-    evaluate_command,
-    quoted,
-    run,
-    thread_env,
-)
+from stochmotion.reports.sweeps import baseline_command, evaluate_command, run, thread_env
+from stochmotion.scales import Scale, quoted
 
 DATASETS = ("h36m", "cmu")
 TABLES, CURVE_FIGURES = ("table1", "table2", "table3"), ("fig5", "fig6")
@@ -457,7 +453,10 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m stochmotion.reports.reproduce", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument(
-        "--scale", default=os.environ.get("STOCHMOTION_REPRODUCE_SCALE", "cpu_small"), choices=sorted(SCALES)
+        "--scale",
+        default=os.environ.get("STOCHMOTION_REPRODUCE_SCALE", "cpu_small"),
+        choices=scales.available(),
+        help="an experiment with a `scale:` block (default cpu_small)",
     )
     parser.add_argument("--dataset", default="all", choices=("all", *DATASETS))
     known = trained_methods()
@@ -503,7 +502,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown or len(sources) != len(args.source):
         print(f"error: unknown methods {unknown} or a --source without DATASET=PATH", file=sys.stderr)
         return 2
-    scale = SCALES[args.scale]
+    scale = scales.load(args.scale)
     if args.settings:
         settings = tuple(s for s in args.settings.split(",") if s)
         if not settings or set(settings) - set(scale.settings) - set(scale.extra_settings):

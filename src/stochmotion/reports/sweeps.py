@@ -10,7 +10,8 @@ A sweep file (`sweeps/<name>.yaml`) is a `# @package _global_` config that train
 `hydra.sweeper.params` are the axes (data x conditioning x seed) and its `sweep:` block names
 the tables and figures it is for and whether the driver measures the Quality of every periodic
 checkpoint. The conditioning axis and the baselines come from conf/ (stochmotion.methods). The
-scale is the experiment (`experiment=cpu_small` or `experiment=paper`).
+scale is the experiment (`experiment=cpu_small` or `experiment=paper`), whose `scale:` and `eval:`
+blocks give every command's options (stochmotion.scales).
 
 The driver runs, in order, each step being a plain command it prints first:
 
@@ -32,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import shlex
 import subprocess
 import sys
@@ -46,72 +46,12 @@ from typing import cast
 from omegaconf import DictConfig, OmegaConf
 
 from stochmotion import methods as registry
-from stochmotion import resolvers  # noqa: F401  (the sweep files' `stochmotion_schemes` resolver)
+from stochmotion import (
+    resolvers,  # noqa: F401  (the sweep files' `stochmotion_schemes` resolver)
+    scales,
+)
 from stochmotion.project import project_root
-
-
-@dataclass(frozen=True)
-class Scale:
-    """What a scale means for every step: the experiment and the options of each command."""
-
-    name: str
-    experiment: str  # conf/experiment/<experiment>.yaml; the dataset comes from data=
-    seeds: str  # the default seed axis
-    evaluate: tuple[str, ...]  # evaluate.py overrides
-    train: tuple[str, ...] = ()  # extra train.py overrides
-    curves_train: tuple[str, ...] = ()  # extra train.py overrides of the Fig. 5-6 sweep
-    curves: tuple[str, ...] = ()  # python -m stochmotion.evaluation.curves options
-    # Experiments the reproduction trains side by side, each its own table (default: `experiment`).
-    settings: tuple[str, ...] = ()
-    # Further experiments of the scale, trained only when `--settings` names them.
-    extra_settings: tuple[str, ...] = ()
-
-
-SCALES: dict[str, Scale] = {
-    "paper": Scale(
-        "paper",
-        "paper",
-        "0,1,2",
-        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=25000"),
-        curves_train=("callbacks.periodic_checkpoint.every_n_train_steps=2000",),
-        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "5000", "--quality-epochs", "10"),
-    ),
-    "cpu_small": Scale(
-        "cpu_small",
-        "cpu_small",
-        "0",
-        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
-        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
-    ),
-    # Human3.6M only, 20K iterations, under the two teacher-forcing lengths (conf/experiment/cpu_long*.yaml).
-    "cpu_long": Scale(
-        "cpu_long",
-        "cpu_long",
-        "0",
-        evaluate=("k=50", "n_conditions=50", "euler_k=50", "quality_n=2000"),
-        curves=("--n-conditions", "50", "--k", "50", "--quality-n", "500", "--quality-epochs", "5"),
-        settings=("cpu_long", "cpu_long_short_tf"),
-        extra_settings=("cpu_long_short_tf_h256",),  # the capacity point: 256 units
-    ),
-    # Minutes in all, for tests of the machinery: the numbers mean nothing.
-    "smoke": Scale(
-        "smoke",
-        "smoke",
-        "0",
-        evaluate=("k=4", "n_conditions=6", "euler_k=4", "inception=false", "quality=false"),
-        train=(
-            "data.windows_per_epoch=128",
-            "data.val_windows=32",
-            "trainer.max_epochs=2",
-            "model.hidden_size=16",
-            "trainer.enable_progress_bar=false",
-            "trainer.enable_model_summary=false",
-            "callbacks.periodic_checkpoint.every_n_train_steps=2",
-        ),
-        curves_train=("callbacks.training_curves.n_conditions=6", "callbacks.training_curves.k=4"),
-        curves=("--n-conditions", "6", "--k", "4", "--quality-n", "16", "--quality-epochs", "1"),
-    ),
-}
+from stochmotion.scales import Scale, quoted
 
 
 @dataclass(frozen=True)
@@ -171,14 +111,6 @@ def load_sweep(name: str) -> Sweep:
 
 
 # ------------------------------------------------------------------------------ commands
-
-
-def quoted(value: str | Path) -> str:
-    """A Hydra override value, in single quotes when it holds characters the grammar reserves."""
-    value = str(value)
-    if re.fullmatch(r"[\w/.:+@-]+", value):
-        return value
-    return "'" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
 def launcher_overrides(launcher: str, jobs: int) -> list[str]:
@@ -342,8 +274,10 @@ def main(argv: list[str] | None = None) -> int:
         epilog="Arguments after -- are passed to train.py (e.g. data.source=...).",
     )
     parser.add_argument("sweep", help=f"one of: {', '.join(available_sweeps())}")
-    parser.add_argument("--scale", default="cpu_small", choices=sorted(SCALES))
-    parser.add_argument("--seeds", help="seed axis, e.g. 0,1,2 (default: 0,1,2 at paper scale, 0 otherwise)")
+    parser.add_argument(
+        "--scale", default="cpu_small", choices=scales.available(), help="an experiment with a `scale:` block"
+    )
+    parser.add_argument("--seeds", help="seed axis, e.g. 0,1,2 (default: the scale's `scale.seeds`)")
     parser.add_argument("--launcher", default="local", choices=("local", "slurm"))
     parser.add_argument("--jobs", type=int, default=1, help="local jobs at once (joblib launcher when > 1)")
     parser.add_argument("--runs", help="folder of this scale's sweeps (default runs/sweeps/SCALE)")
@@ -358,7 +292,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     runs = Path(args.runs or f"runs/sweeps/{args.scale}").resolve()
     out = Path(args.out or f"reports/sweeps/{args.scale}").resolve()
-    return drive(sweep, SCALES[args.scale], runs, out, args.seeds, args.launcher, args.jobs, overrides, args.dry_run)
+    scale = scales.load(args.scale)
+    return drive(sweep, scale, runs, out, args.seeds, args.launcher, args.jobs, overrides, args.dry_run)
 
 
 if __name__ == "__main__":
