@@ -493,3 +493,27 @@ def test_an_ablation_has_a_row_only_where_it_was_run(runs, tmp_path):
     assert main(["--runs", str(runs), "--out", str(tmp_path / "again"), "--no-figures"]) == 0
     row = markdown_cells((tmp_path / "again" / "table1.md").read_text(), "Yan et al., raw z in fixed slots (ablation)")
     assert row["Human3.6M Diversity"] == "1.000 (1)"
+
+
+def test_an_archive_of_the_runs_gives_the_same_tables_and_holds_no_pose(runs, tmp_path):
+    from stochmotion.reports.archive import archive
+    from stochmotion.reports.archive import main as archive_main
+
+    (runs / "h36m_mixmatch_seed0" / "checkpoints").mkdir()
+    (runs / "h36m_mixmatch_seed0" / "checkpoints" / "last.ckpt").write_bytes(b"weights")
+    (runs / "h36m_mixmatch_seed0" / "eval" / "samples.npz").write_bytes(b"poses")
+    written = archive(runs, tmp_path / "archive")
+    names = {p.relative_to(tmp_path / "archive").as_posix() for p in written}
+    assert "h36m_mixmatch_seed0/eval/metrics.json" in names and "h36m_zero_velocity/metrics.json" in names
+    assert not any(n.endswith((".ckpt", ".npz")) for n in names)
+    assert not any(n.startswith("h36m_walker_seed0") for n in names)  # trained, not evaluated: nothing to show
+    assert main(["--runs", str(runs), "--out", str(tmp_path / "live"), "--no-figures"]) == 0
+    both = ["--runs", str(tmp_path / "archive"), str(runs), "--out", str(tmp_path / "both"), "--no-figures"]
+    assert main(both) == 0
+    live, merged = (pd.read_csv(tmp_path / d / "table1.csv") for d in ("live", "both"))
+    numbers = [c for c in live.columns if c.endswith(("/diversity", "/quality", "/n"))]
+    pd.testing.assert_frame_equal(live[numbers], merged[numbers])  # each run once, from the archive
+    assert "archive/h36m_mixmatch_seed0" in (tmp_path / "both" / "table1.md").read_text()
+    other = tmp_path / "other"
+    fake_run(other, "h36m_mixmatch_seed0", "mixmatch", "h36m", 5)  # the same folder name, another seed
+    assert archive_main(["--runs", str(other), "--out", str(tmp_path / "archive")]) == 1

@@ -79,6 +79,7 @@ def baselines() -> tuple[str, ...]:
 
 
 LOG_FILE = "reproduction_log.jsonl"
+ARCHIVE = "runs"  # OUT/runs: the evaluated runs' small files, committed with the report
 
 
 def run_dir(runs: Path, dataset: str, method: str, seed: int, setting: str | None = None) -> Path:
@@ -308,13 +309,20 @@ class Reproduction:
 
     # -- record
     def report(self) -> None:
+        """The runs' small files archived into OUT/runs (`stochmotion.reports.archive`), then the
+        tables from the archive and the runs together: runs archived by earlier invocations, on
+        other machines, stand in the tables beside today's."""
+        from stochmotion.reports.archive import archive
         from stochmotion.reports.tables import main as reports_main
 
+        if not self.dry_run:
+            archive(self.runs, self.out / ARCHIVE)
         command = [
             sys.executable,
             "-m",
             "stochmotion.reports",
             "--runs",
+            str(self.out / ARCHIVE),
             str(self.runs),
             "--out",
             str(self.out),

@@ -1,0 +1,104 @@
+"""The record of every evaluated run that a report is made from, small enough to commit.
+
+    python -m stochmotion.reports.archive --runs runs/cpu_small --out reports/cpu_small/runs
+
+A run directory holds checkpoints and samples (hundreds of MB, and samples.npz holds poses of the
+dataset) and does not outlive the machine it trained on; the tables need only its small files.
+For every finished, evaluated training run and every evaluated baseline below RUNS, this copies
+into OUT, at the same relative path, the files that `stochmotion.reports.discovery` reads and
+that a reader may want to check: `config.yaml`, Hydra's `.hydra/hydra.yaml` and
+`.hydra/overrides.yaml` (the setting and the command), the training's `metrics.json`, its log
+`csv/metrics.csv`, the training curves `curves.csv` and the evaluation's `eval/metrics.json`
+(a baseline's `metrics.json`). Nothing made of poses is copied: no checkpoint, no samples.
+
+`python -m stochmotion.reports --runs OUT RUNS` then makes the tables from the archive and the
+live runs together, so that runs trained on different machines or days, each archived as it
+finished, stand in one table; the reproduction driver archives before it reports. A run already
+in the archive is replaced by a newer evaluation of the same run, never by a different run: a
+run directory whose config names another method, dataset or seed than the archived one is an
+error naming both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from stochmotion.files import shown
+from stochmotion.reports.discovery import Result, collect
+
+TRAINING_FILES = (
+    "config.yaml",
+    ".hydra/hydra.yaml",
+    ".hydra/overrides.yaml",
+    "metrics.json",
+    "csv/metrics.csv",
+    "curves.csv",
+    "eval/metrics.json",
+)
+BASELINE_FILES = ("metrics.json", ".hydra/hydra.yaml", ".hydra/overrides.yaml")
+
+
+def identity(run: Path) -> tuple | None:
+    """(method, dataset, seed) from a training run's config.yaml; None when it has none."""
+    path = run / "config.yaml"
+    if not path.is_file():
+        return None
+    cfg = OmegaConf.to_container(OmegaConf.load(path))
+    assert isinstance(cfg, dict), path
+    return cfg.get("method"), (cfg.get("data") or {}).get("dataset"), cfg.get("seed")
+
+
+def archive_result(result: Result, runs: Path, out: Path) -> list[Path]:
+    """Copy one result's small files below `out`, at its path relative to `runs`."""
+    target = out / result.path.relative_to(runs)
+    if not result.baseline and target.exists() and identity(target) not in (None, identity(result.path)):
+        raise ValueError(
+            f"{shown(target)} archives another run than {shown(result.path)} "
+            f"({identity(target)} against {identity(result.path)}); archive into another folder"
+        )
+    copied = []
+    for name in BASELINE_FILES if result.baseline else TRAINING_FILES:
+        source = result.path / name
+        if source.is_file():
+            (target / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target / name)
+            copied.append(target / name)
+    return copied
+
+
+def archive(runs: Path, out: Path) -> list[Path]:
+    """Archive every evaluated result below `runs` into `out`; the files written."""
+    runs, out = runs.resolve(), out.resolve()
+    out.mkdir(parents=True, exist_ok=True)  # an archive, if empty, that the tables can read
+    written = []
+    for result in collect(runs):
+        if result.status == "ok" and out not in result.path.parents and result.path != out:
+            written += archive_result(result, runs, out)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.archive", description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", required=True, help="the runs folder (a reproduction's or a sweep's)")
+    parser.add_argument("--out", required=True, help="the archive, e.g. reports/cpu_small/runs")
+    args = parser.parse_args(argv)
+    runs = Path(args.runs)
+    if not runs.is_dir():
+        print(f"error: runs folder {runs} does not exist", file=sys.stderr)
+        return 1
+    try:
+        written = archive(runs, Path(args.out))
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    print(f"archived {len(written)} files into {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
