@@ -80,7 +80,7 @@ claims:
     higher: true
     paper: "H3.6M 1.98 vs 0.08, CMU 2.2 vs 0.01"
   - id: euler_80_over_yan
-    text: Mix-and-Match's best-of-K Euler error at 80 ms is lower than Yan et al.'s (mean over the 4 actions)
+    text: Mix-and-Match's best-of-K Euler error at 80 ms is lower than Yan et al.'s (mean over the actions)
     table: table2
     column: "80"
     groups: [walking, eating, smoking, discussion]
@@ -89,7 +89,7 @@ claims:
     higher: false
     paper: "walking 0.33 vs 0.73, eating 0.23 vs 0.68, smoking 0.23 vs 1.00, discussion 0.25 vs 0.80"
   - id: euler_1000_over_yan
-    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than Yan et al.'s (mean over the 4 actions)
+    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than Yan et al.'s (mean over the actions)
     table: table2
     column: "1000"
     groups: [walking, eating, smoking, discussion]
@@ -98,7 +98,7 @@ claims:
     higher: false
     paper: "walking 0.68 vs 1.05, eating 0.91 vs 1.38, smoking 1.25 vs 1.99, discussion 1.30 vs 1.69"
   - id: euler_1000_over_walker
-    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than Walker et al.'s (mean over the 4 actions)
+    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than Walker et al.'s (mean over the actions)
     table: table2
     column: "1000"
     groups: [walking, eating, smoking, discussion]
@@ -107,7 +107,7 @@ claims:
     higher: false
     paper: "walking 0.68 vs 1.60, eating 0.91 vs 1.54, smoking 1.25 vs 2.03, discussion 1.30 vs 1.85"
   - id: euler_1000_over_barsoum
-    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than Barsoum et al.'s (mean over the 4 actions)
+    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than Barsoum et al.'s (mean over the actions)
     table: table2
     column: "1000"
     groups: [walking, eating, smoking, discussion]
@@ -116,7 +116,7 @@ claims:
     higher: false
     paper: "walking 0.68 vs 1.07, eating 0.91 vs 1.12, smoking 1.25 vs 1.84, discussion 1.30 vs 1.71"
   - id: euler_1000_over_deterministic
-    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than the deterministic GRU's (mean over the 4 actions)
+    text: Mix-and-Match's best-of-K Euler error at 1000 ms is lower than the deterministic GRU's (mean over the actions)
     table: table3
     column: "1000"
     groups: [walking, eating, smoking, discussion]

@@ -61,8 +61,10 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     assert float(diversity["low"]) == pytest.approx(low) and float(diversity["high"]) == pytest.approx(high)
     assert rows[("diversity_over_yan", "cmu")]["verdict"] == "inconclusive (1 and 0 seeds)"
     # Tables 2-3: each seed's mean over the claim's actions; Yan has no Euler error here.
-    euler = rows[("euler_80_over_yan", "mean over walking, eating, smoking, discussion")]
-    assert euler["verdict"].startswith("inconclusive") and euler["n_better"] == "0"  # no seed has all four actions
+    # Tables 2-3: the claim's actions that have values (here walking only, the others named), each
+    # seed's mean over them; Yan has no Euler error here.
+    euler = rows[("euler_80_over_yan", "mean over walking (eating, smoking, discussion: no value)")]
+    assert euler["verdict"] == "inconclusive (3 and 0 seeds)" and euler["n_better"] == "3"
     assert "**supported**" in (out / "claims.md").read_text()
 
     readme = tmp_path / "README.md"

@@ -114,11 +114,22 @@ def seed_values(row: dict, key: str) -> dict[str, float]:
 def per_seed(rows: dict[str, dict], method: str, claim: Claim, groups: tuple[str, ...]) -> list[float]:
     """Each seed's value of `method` over `groups` (their mean), for the seeds that have all of them."""
     row = rows.get(method)
-    if row is None:
+    if row is None or not groups:
         return []
     cells = [seed_values(row, f"{group}/{claim.column}") for group in groups]
-    seeds = set(cells[0]).intersection(*cells[1:]) if cells else set()
+    seeds = set(cells[0]).intersection(*cells[1:])
     return [sum(cell[s] for cell in cells) / len(cells) for s in sorted(seeds)]
+
+
+def present(rows: dict[str, dict], claim: Claim) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(the claim's groups that either method has a value in, those that neither has): an action
+    without test windows in the evaluated release (the shared copy has no discussion) is left out
+    of the mean, and named."""
+
+    def has(group: str) -> bool:
+        return any(seed_values(rows.get(m) or {}, f"{group}/{claim.column}") for m in (claim.better, claim.worse))
+
+    return tuple(g for g in claim.groups if has(g)), tuple(g for g in claim.groups if not has(g))
 
 
 def judge(claim: Claim, setting: str, group: str, better: list[float], worse: list[float]) -> Verdict:
@@ -160,7 +171,9 @@ def evaluate_claims(claims: list[Claim], tables: Path) -> list[Verdict]:
             if claim.table == "table1":
                 splits = [(group, (group,)) for group in claim.groups]
             else:
-                splits = [(f"mean over {', '.join(claim.groups)}", claim.groups)]
+                groups, absent = present(rows, claim)
+                label = f"mean over {', '.join(groups) or 'no action'}"
+                splits = [(label + (f" ({', '.join(absent)}: no value)" if absent else ""), groups)]
             for label, groups in splits:
                 better = per_seed(rows, claim.better, claim, groups)
                 worse = per_seed(rows, claim.worse, claim, groups)

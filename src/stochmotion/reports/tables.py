@@ -147,8 +147,9 @@ def make_cell(
             reasons.append(f"{method} / {dataset}: {reason} (`{shown(r.eval_dir / 'metrics.json')}`)")
             # "N/A" or "not comparable": the scheme's own reason, the same for every seed
             statuses.add((r.metrics.get("cell_status") or {}).get(key[0]))
-    if not values and len(statuses) == 1 and None not in statuses and not problems:
-        return Cell(status=str(statuses.pop()), notes=list(dict.fromkeys(reason.split(" (`")[0] for reason in reasons)))
+    if not values and len(statuses) == 1 and None not in statuses:  # the scheme's status, whatever the other seeds
+        own = list(dict.fromkeys(reason.split(" (`")[0] for reason in reasons))
+        return Cell(status=str(statuses.pop()), notes=own + [f"{method} / {dataset}: {r.describe()}" for r in problems])
     problem_notes = [f"{method} / {dataset}: {r.describe()}" for r in problems]
     if values:
         series = pd.Series(values)
