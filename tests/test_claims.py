@@ -62,9 +62,10 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     assert rows[("diversity_over_yan", "cmu")]["verdict"] == "inconclusive (1 and 0 seeds)"
     # Tables 2-3: each seed's mean over the claim's actions; Yan has no Euler error here.
     # Tables 2-3: the claim's actions that have values (here walking only, the others named), each
-    # seed's mean over them; Yan has no Euler error here.
+    # seed's mean over them: Mix-and-Match 0.20-0.22 at 80 ms against Yan's 0.394.
     euler = rows[("euler_80_over_yan", "mean over walking (eating, smoking, discussion: no value)")]
-    assert euler["verdict"] == "inconclusive (3 and 0 seeds)" and euler["n_better"] == "3"
+    assert euler["verdict"] == "supported" and (euler["n_better"], euler["n_worse"]) == ("3", "3")
+    assert float(euler["difference"]) == pytest.approx(0.394 - 0.21)
     assert "**supported**" in (out / "claims.md").read_text()
 
     readme = tmp_path / "README.md"
