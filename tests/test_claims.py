@@ -35,6 +35,7 @@ def test_a_verdict_needs_an_interval_that_excludes_zero():
     assert claims.judge(CLAIM, "s", "h36m", [3.0, 3.1, 3.2], [1.0, 1.1, 1.2]).verdict == "supported"
     assert claims.judge(CLAIM, "s", "h36m", [1.0, 1.1, 1.2], [3.0, 3.1, 3.2]).verdict == "contradicted"
     assert claims.judge(CLAIM, "s", "h36m", [1.0, 3.0, 2.0], [2.1, 1.0, 3.1]).verdict.startswith("inconclusive (3")
+    assert claims.judge(CLAIM, "s", "cmu", [], []).verdict == "not run"  # left out of the README's blocks
     single = claims.judge(CLAIM, "s", "h36m", [3.0], [1.0, 1.1])
     assert single.verdict == "inconclusive (1 and 2 seeds)" and single.low is None and single.difference == 1.95
     lower = claims.Claim("d", "A's error is lower", "table2", "80", ("walking",), "mixmatch", "yan", False)

@@ -12,7 +12,7 @@ Satterthwaite degrees of freedom). For Tables 2-3 the claim is about the mean ov
 each seed's values are averaged over them first (a seed that lacks an action does not count).
 Verdict: "supported" when the interval lies above 0, "contradicted" when it lies below,
 otherwise "inconclusive (n seeds)"; with fewer than 2 seeds of either method, "inconclusive"
-(no interval).
+(no interval); "not run" where neither method has a run (left out of the README's blocks).
 
 `OUT/claims.md` and `OUT/claims.csv` hold every verdict with its numbers. `--readme` rewrites the
 README's blocks between `<!-- claims:<dir> -->` and `<!-- /claims:<dir> -->` from
@@ -38,6 +38,7 @@ from stochmotion.project import project_root
 
 CLAIMS_FILE = Path("reports") / "claims.yaml"
 LEVEL = 0.95
+NOT_RUN = "not run"  # neither method has a run in that group and setting
 FIELDS = ("id", "setting", "group", "text", "better", "worse", "column", "table", "n_better", "n_worse")
 
 
@@ -134,6 +135,8 @@ def present(rows: dict[str, dict], claim: Claim) -> tuple[tuple[str, ...], tuple
 
 def judge(claim: Claim, setting: str, group: str, better: list[float], worse: list[float]) -> Verdict:
     sign = 1.0 if claim.higher else -1.0
+    if not better and not worse:
+        return Verdict(claim, setting, group, better, worse, None, None, None, NOT_RUN)
     if len(better) < 2 or len(worse) < 2:
         difference = sign * (sum(better) / len(better) - sum(worse) / len(worse)) if better and worse else None
         seeds = f"{len(better)} and {len(worse)} seeds"
@@ -245,7 +248,7 @@ def readme_block(directory: Path) -> str:
     with open(path, newline="") as stream:
         rows = list(csv.DictReader(stream))
     lines = []
-    for row in rows:
+    for row in (r for r in rows if r["verdict"] != NOT_RUN):  # claims.md lists those too
         low, high = row["low"], row["high"]
         where = f"{row['setting']}, {row['group']}"
         numbers = f"difference {number(float(row['difference']))}" if row["difference"] else "no difference"
