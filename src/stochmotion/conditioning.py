@@ -95,9 +95,6 @@ class CapacityBlock(nn.Module):
         return self.decoder(self.resblock(h))
 
 
-KL_KINDS = ("latent", "per_step", "none")
-
-
 class Conditioning(nn.Module):
     """Base class of the conditioning schemes; the default hooks are the deterministic ones.
 
