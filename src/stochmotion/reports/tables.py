@@ -136,6 +136,7 @@ def make_cell(
     usable: Sequence[Result], problems: Sequence[Result], key: tuple[str, ...], method: str, dataset: str
 ) -> Cell:
     values, seeds, reasons, statuses = [], [], [], set()
+    own: dict[str, None] = {}  # the reasons themselves, without the file: one note for the seeds that share one
     for r in sorted(usable, key=lambda r: (r.seed is None, r.seed or 0)):
         assert r.metrics is not None, "a usable result (status ok) has its metrics.json"
         value = lookup(r.metrics, key)
@@ -143,14 +144,14 @@ def make_cell(
             values.append(float(value))
             seeds.append(r.seed)
         else:
-            reason = why_missing(r.metrics, key)
-            reasons.append(f"{method} / {dataset}: {reason} (`{shown(r.eval_dir / 'metrics.json')}`)")
+            reason = f"{method} / {dataset}: {why_missing(r.metrics, key)}"
+            reasons.append(f"{reason} (`{shown(r.eval_dir / 'metrics.json')}`)")
+            own[reason] = None
             # "N/A" or "not comparable": the scheme's own reason, the same for every seed
             statuses.add((r.metrics.get("cell_status") or {}).get(key[0]))
-    if not values and len(statuses) == 1 and None not in statuses:  # the scheme's status, whatever the other seeds
-        own = list(dict.fromkeys(reason.split(" (`")[0] for reason in reasons))
-        return Cell(status=str(statuses.pop()), notes=own + [f"{method} / {dataset}: {r.describe()}" for r in problems])
     problem_notes = [f"{method} / {dataset}: {r.describe()}" for r in problems]
+    if not values and len(statuses) == 1 and None not in statuses:  # the scheme's status, whatever the other seeds
+        return Cell(status=str(statuses.pop()), notes=list(own) + problem_notes)
     if values:
         series = pd.Series(values)
         std = float(series.std(ddof=1)) if len(values) > 1 else None
