@@ -26,7 +26,7 @@ REPRODUCE_SCALE ?= cpu_small
 # reproduce-cpu covers both datasets unless DATASET is given on the command line or environment.
 REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
-.PHONY: install constraints train test data tables bench gpu-wheelhouse lint format clean
+.PHONY: install constraints train test data tables docs bench gpu-wheelhouse lint format clean
 .PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
 
 # Pinned versions: constraints/py<X.Y>.txt holds the exact versions CI passed with for that Python;
@@ -83,18 +83,25 @@ data: $(STAMP)
 # Existing reports in OUT are kept unless FORCE=1.
 tables: $(STAMP)
 	$(PY) -m stochmotion.reports --runs $(RUNS) --out $(OUT) $(if $(FORCE),--force) $(ARGS)
+	$(MAKE) --no-print-directory docs
+
+# make docs: the README's verdict blocks and the documents whose numbers come from generated files
+# (docs/templates/ -> docs/performance.md, reports/*/FINDINGS.md), from what reports/ holds now;
+# run it after a reproduction or a benchmark. tests/test_fill.py and tests/test_docs.py check it.
+docs: $(STAMP)
 	$(PY) -m stochmotion.reports.claims --readme README.md
+	$(PY) -m stochmotion.reports.fill
 
 # make sweep-table1 SCALE=cpu_small|paper JOBS=n LAUNCHER=local|slurm SEEDS=0,1,2 ARGS="overrides"
 sweep-table1 sweep-table23 sweep-fig56: $(STAMP)
-	$(PY) -m stochmotion.reports.sweeps $(patsubst sweep-%,%,$@) --scale $(SCALE) --jobs $(JOBS) --launcher $(LAUNCHER) \
+	$(PY) -m stochmotion.drivers.sweeps $(patsubst sweep-%,%,$@) --scale $(SCALE) --jobs $(JOBS) --launcher $(LAUNCHER) \
 		$(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/sweeps/$(SCALE) --out $(OUT)/sweeps/$(SCALE) -- $(ARGS)
 
 sweep-table2 sweep-table3: sweep-table23
 
 # make reproduce-cpu [DATASET=h36m|cmu] [SEEDS=0,1,2]: resumable; finished steps are not redone.
 reproduce-cpu: $(STAMP)
-	$(PY) -m stochmotion.reports.reproduce --scale $(REPRODUCE_SCALE) --dataset $(REPRODUCE_DATASET) \
+	$(PY) -m stochmotion.drivers.reproduce --scale $(REPRODUCE_SCALE) --dataset $(REPRODUCE_DATASET) \
 		$(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/$(REPRODUCE_SCALE) --out $(OUT)/$(REPRODUCE_SCALE) $(ARGS)
 
 # make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
@@ -104,7 +111,7 @@ reproduce-cpu: $(STAMP)
 # (the driver trains every method at any scale unless --methods says otherwise).
 LONG_METHODS := yan,mixmatch
 reproduce-cpu-long: $(STAMP)
-	$(PY) -m stochmotion.reports.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
+	$(PY) -m stochmotion.drivers.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
 		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) $(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/cpu_long \
 		$(if $(SETTINGS),--settings $(SETTINGS) --out $(OUT)/cpu_long/$(SETTINGS),--out $(OUT)/cpu_long) $(ARGS)
 

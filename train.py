@@ -15,7 +15,9 @@ import hydra
 from omegaconf import DictConfig
 
 from stochmotion.errors import user_error
-from stochmotion.training.run import RunExistsError, is_multirun, train
+from stochmotion.training.checks import is_multirun
+from stochmotion.training.run import train
+from stochmotion.training.rundir import RunExistsError
 
 log = logging.getLogger("train")
 

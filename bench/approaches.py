@@ -6,7 +6,7 @@ batch 64, 16 -> 60 frames), side by side in one process, each the median of repe
 - profile: the compiled step's wall time per part (encoders, posterior, decoder, losses,
   backward, clipping and Adam), forward parts timed on their own.
 - whole_decoder_graph: the 60 decoder steps and the losses as one compiled graph instead of
-  chunks of DECODE_CHUNK steps (model.decode_steps); its iterations/s and its compile time.
+  chunks of DECODE_CHUNK steps (MotionNetwork.decode_steps); its iterations/s and its compile time.
 - fk_batched_matmul: the compiled losses with forward kinematics' 3x3 products as batched
   matmuls (what inductor makes of the eager code) against the broadcast sums kept in
   `Skeleton.forward_kinematics_rotmat`; forward and backward of L_rot + L_skl.
@@ -71,7 +71,8 @@ def median_ms(function, repeats: int) -> dict:
 
 def profile(model, batch: dict, repeats: int) -> dict:
     """Milliseconds per part of one compiled training step (the forward parts timed apart)."""
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    network = model.network
+    optimizer = torch.optim.Adam(network.parameters(), lr=1e-3)
     observed, future = batch["observed"], batch["future"]
     parts: dict[str, list[float]] = {}
 
@@ -82,15 +83,15 @@ def profile(model, batch: dict, repeats: int) -> dict:
         return out
 
     for repeat in range(repeats + 2):  # two warm-ups
-        h_t = timed("encoders", model.encode, model.past_encoder, observed)
-        h_future = timed("encoders_future", model.encode, model.future_encoder, future)
-        h_z, kl = timed("posterior", model.conditioning.posterior, h_t, h_future)
-        predicted, step_kl = timed("decoder", model.decode, h_z, observed[:, -1], 60, future, 1.0)
-        terms = timed("losses", model.losses, predicted, future, kl + step_kl)
+        h_t = timed("encoders", network.encode, network.past_encoder, observed)
+        h_future = timed("encoders_future", network.encode, network.future_encoder, future)
+        h_z, kl = timed("posterior", network.conditioning.posterior, h_t, h_future)
+        predicted, step_kl = timed("decoder", network.decode, h_z, observed[:, -1], 60, future, 1.0)
+        terms = timed("losses", network.losses, predicted, future, kl + step_kl)
         loss = terms["rot"] + terms["skl"] + 0.5 * terms["kl"]
         optimizer.zero_grad(set_to_none=True)
         timed("backward", loss.backward)
-        timed("clip_and_adam", lambda: (torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0), optimizer.step()))
+        timed("clip_and_adam", lambda: (torch.nn.utils.clip_grad_norm_(network.parameters(), 5.0), optimizer.step()))
         if repeat < 2:
             parts.clear()
     encoders = [a + b for a, b in zip(parts.pop("encoders"), parts.pop("encoders_future"))]
@@ -109,21 +110,21 @@ def profile(model, batch: dict, repeats: int) -> dict:
 
 def whole_decoder_graph(batch: dict, iterations: int, repeats: int) -> dict:
     """The 60 steps and the losses as one graph; against the chunked fast path."""
-    model = build_model(128, compiled=True)
-    chunk = model.decode_steps
+    network = build_model(128, compiled=True).network
+    chunk = network.decode_steps
 
     def decode_and_losses(h_z, last_pose, future, coins):
         _, _, poses, _ = chunk(last_pose.flatten(1), h_z, future.flatten(2), coins, None, future.shape[1])
-        terms = model.sequence_losses(poses.view(future.shape), future)
+        terms = network.sequence_losses(poses.view(future.shape), future)
         return terms["rot"].mean() + terms["skl"].mean()
 
     whole = torch.compile(decode_and_losses, fullgraph=True, dynamic=False)
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    optimizer = torch.optim.Adam(network.parameters(), lr=1e-3)
     observed, future = batch["observed"], batch["future"]
 
     def step():
-        h_t = model.encode(model.past_encoder, observed)
-        h_z, kl = model.conditioning.posterior(h_t, model.encode(model.future_encoder, future))
+        h_t = network.encode(network.past_encoder, observed)
+        h_z, kl = network.conditioning.posterior(h_t, network.encode(network.future_encoder, future))
         coins = torch.rand(future.shape[1], future.shape[0], 1) < 0.5
         loss = whole(h_z, observed[:, -1], future, coins) + 0.5 * kl.mean()
         optimizer.zero_grad(set_to_none=True)
@@ -155,7 +156,7 @@ def fk_batched_matmul(repeats: int) -> dict:
     """Compiled L_rot + L_skl, forward and backward, with FK's products as matmuls and as broadcast sums."""
     import stochmotion.skeleton as skeleton_module
 
-    model = build_model(128)
+    network = build_model(128).network
     generator = torch.Generator().manual_seed(0)
     from stochmotion.geometry import quat_normalize
 
@@ -168,7 +169,9 @@ def fk_batched_matmul(repeats: int) -> dict:
         skeleton_module._vecmat_sum, skeleton_module._matmat_sum = products
         try:
             losses = torch.compile(
-                lambda p, f: sum(v.mean() for v in model.sequence_losses(p, f).values()), fullgraph=True, dynamic=False
+                lambda p, f: sum(v.mean() for v in network.sequence_losses(p, f).values()),
+                fullgraph=True,
+                dynamic=False,
             )
             torch._dynamo.reset()
 

@@ -50,7 +50,7 @@ def run_variant(name: str, hidden: int, device: torch.device, iterations: int, w
     torch.manual_seed(0)
     model = build_model(hidden, compiled=mode is not None).to(device)
     if mode not in (None, "default"):
-        model.compile_mode = mode
+        model.network.compile_mode = mode
     batch = {k: v.to(device) for k, v in random_batch(64).items()}
     step = plain_step_function(model, bf16=bf16, device_type=device.type)
     started = time.perf_counter()

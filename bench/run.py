@@ -224,7 +224,8 @@ def bench_eval(args) -> dict:
 
 
 def build_model(hidden_size: int, compiled: bool = False, decode_chunk: int | None = None):
-    from stochmotion.model import DECODE_CHUNK, Backbone
+    from stochmotion.model import Backbone
+    from stochmotion.network import DECODE_CHUNK
 
     conditioning = {"_target_": "stochmotion.mixmatch.MixAndMatch", "alpha": 0.5}
     return Backbone(
@@ -296,8 +297,8 @@ def plain_step_function(
         model.conditioning.set_variation(model.curriculum(state["step"]))
         with torch.autocast(device_type, dtype=torch.bfloat16, enabled=bf16):
             predicted, kl = model(batch["observed"], batch["future"], p_tf)
-            terms = model.losses(predicted, batch["future"], kl)
-            loss = model.reconstruction(terms) + model.kl_annealing(state["step"]) * terms["kl"]
+            terms = model.network.losses(predicted, batch["future"], kl)
+            loss = model.network.reconstruction(terms) + model.kl_annealing(state["step"]) * terms["kl"]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), clip)

@@ -36,4 +36,4 @@ distributed:
 hydra:
   callbacks:
     run_guard:
-      _target_: stochmotion.training.run.RunGuard
+      _target_: stochmotion.training.guard.RunGuard

@@ -11,7 +11,7 @@ from scipy import stats
 from test_reports import fake_run
 
 from stochmotion.reports import claims
-from stochmotion.reports.tables import main
+from stochmotion.reports.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,7 +76,7 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     assert "old text" not in text and text.startswith("intro\n<!-- claims:out -->\n") and text.endswith("rest\n")
     line = next(line for line in text.splitlines() if "more diverse than Yan" in line and "h36m" in line)
     assert "**supported**" in line and "difference 1.9" in line and f"[{low:.3g}, {high:.3g}]" in line
-    assert "3 and 3 seeds" in line and "paper: H3.6M 3.52 vs 0.26" in line
+    assert "3 and 3 seeds" in line and "paper:" not in line  # the paper's numbers are in claims.md
     assert claims.main(["--readme", str(readme)]) == 0 and readme.read_text() == text  # regenerated, the same
 
 

@@ -12,14 +12,11 @@ from omegaconf import OmegaConf
 from stochmotion.baselines.real_motion import RealMotion
 from stochmotion.baselines.zero_velocity import ZeroVelocity
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluation.protocol import (
-    BaselineMethod,
-    EvaluationOptions,
-    build_conditions,
-    evaluate_method,
-    quality_hook,
-    write_outputs,
-)
+from stochmotion.evaluation.conditions import build_conditions
+from stochmotion.evaluation.learned import quality_hook
+from stochmotion.evaluation.predictors import BaselinePredictor
+from stochmotion.evaluation.protocol import write_outputs
+from stochmotion.evaluation.scoring import EvaluationOptions, evaluate_method
 from stochmotion.evaluators import quality as quality_classifier
 from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.geometry import quat_normalize
@@ -91,7 +88,7 @@ def np_best_of_k_euler(pred: np.ndarray, gt: np.ndarray, reference: np.ndarray) 
 
 def test_metrics_are_recomputed_from_samples_npz_with_numpy(release_module, tmp_path):
     options = EvaluationOptions(k=6, n_conditions=8, stride=5, euler_k=5, inception=False, quality=False)
-    metrics, samples = evaluate_method(BaselineMethod(JitteredZeroVelocity()), release_module, options)
+    metrics, samples = evaluate_method(BaselinePredictor(JitteredZeroVelocity()), release_module, options)
     write_outputs(tmp_path / "eval", metrics, samples)
     saved = np.load(tmp_path / "eval" / "samples.npz")
     written = json.loads((tmp_path / "eval" / "metrics.json").read_text())
@@ -127,7 +124,7 @@ def test_metrics_are_recomputed_from_samples_npz_with_numpy(release_module, tmp_
 
 def test_zero_velocity_gives_the_schema_with_zero_diversity(release_module):
     options = EvaluationOptions(k=4, n_conditions=5, stride=7, euler_k=3, inception=False, quality=False)
-    metrics, samples = evaluate_method(BaselineMethod(ZeroVelocity()), release_module, options)
+    metrics, samples = evaluate_method(BaselinePredictor(ZeroVelocity()), release_module, options)
     for key in (
         "method",
         "dataset",
@@ -165,7 +162,7 @@ def test_zero_velocity_gives_the_schema_with_zero_diversity(release_module):
 def test_synthetic_evaluation_reports_mode_coverage():
     module = MotionDataModule(dataset="synthetic", synthetic={"n_train": 50, "n_val": 20, "n_test": 30})
     options = EvaluationOptions(k=5, n_conditions=20, inception=False, quality=False)
-    metrics, samples = evaluate_method(BaselineMethod(ZeroVelocity()), module, options)
+    metrics, samples = evaluate_method(BaselinePredictor(ZeroVelocity()), module, options)
     assert metrics["euler_error"] is None and "euler_error" in metrics["notes"]
     # K identical predictions per condition hit exactly one of the five modes.
     assert metrics["mode_coverage"] == pytest.approx(0.2)
@@ -203,7 +200,7 @@ def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_cla
         return None, {"quality": 0.5, "held_out_split": "captured"}
 
     monkeypatch.setattr(quality_classifier, "train_quality_classifier", capture)
-    method = BaselineMethod(RealMotion(release_module))
+    method = BaselinePredictor(RealMotion(release_module))
     quality_of(method, release_module, tmp_path, quality_n=60, folds=5)
     sequences = build_conditions(release_module, n_conditions=4, stride=5).sequences
     t, horizon = release_module.n_observed, release_module.n_predicted
@@ -219,8 +216,8 @@ def test_real_motion_is_offered_conditions_that_share_no_frame_with_the_real_cla
 
 def test_quality_of_real_motion_is_near_one_half_and_of_zero_velocity_far_lower(tmp_path, one_thread):
     module = MotionDataModule(dataset="synthetic", synthetic={"n_train": 50, "n_val": 10, "n_test": 400})
-    real, _ = quality_of(BaselineMethod(RealMotion(module)), module, tmp_path, quality_n=200)
-    zero, _ = quality_of(BaselineMethod(ZeroVelocity()), module, tmp_path, quality_n=200)
+    real, _ = quality_of(BaselinePredictor(RealMotion(module)), module, tmp_path, quality_n=200)
+    zero, _ = quality_of(BaselinePredictor(ZeroVelocity()), module, tmp_path, quality_n=200)
     # Over Quality seeds 0-5 real motion gave 0.46-0.59 here (one split, 40 of 200 sequence pairs
     # held out); holding out single windows of overlapping blocks instead gave 0.05 on Human3.6M.
     assert abs(real - 0.5) < 0.15 and zero < 0.1
@@ -230,7 +227,7 @@ def test_quality_of_real_motion_is_near_one_half_and_of_zero_velocity_far_lower(
 def test_chunked_kinematics_leave_the_position_metrics_unchanged(chunk):
     """`positions` (stochmotion.skeleton.in_frame_chunks) equals forward kinematics of the whole tensor."""
     from stochmotion import metrics as M
-    from stochmotion.evaluation.protocol import positions
+    from stochmotion.evaluation.scoring import positions
     from stochmotion.skeleton import H36M_SKELETON
 
     generator = torch.Generator().manual_seed(3)

@@ -10,7 +10,8 @@ from conftest import real_archive, release_rows
 
 from stochmotion.data.constants import constant_columns, constant_rotations
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.evaluation.protocol import EvaluationOptions, Method, evaluate_method
+from stochmotion.evaluation.predictors import Predictor
+from stochmotion.evaluation.scoring import EvaluationOptions, evaluate_method
 from stochmotion.evaluators import action as ac
 from stochmotion.evaluators import common
 from stochmotion.evaluators import quality as qc
@@ -134,7 +135,7 @@ def test_the_input_round_trips_and_refuses_other_joints(synthetic_module):
 # ------------------------------------------------------- training path = evaluation path
 
 
-class OfferedClips(Method):
+class OfferedClips(Predictor):
     """A method whose samples are the given clips, in the order of the conditions; still elsewhere."""
 
     name = "offered_clips"

@@ -17,7 +17,7 @@ from PIL import Image
 
 from stochmotion.evaluation.curves import COLUMNS, curves_from_checkpoints, read_curves
 from stochmotion.reports import figures as F
-from stochmotion.reports.tables import main as reports_main
+from stochmotion.reports.cli import main as reports_main
 from stochmotion.skeleton import skeleton_for
 from stochmotion.training.run import train
 

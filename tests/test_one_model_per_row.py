@@ -8,14 +8,9 @@ import json
 import pytest
 import torch
 
-from stochmotion.evaluation.protocol import (
-    EvaluationOptions,
-    TrainedMethod,
-    build_conditions,
-    evaluate_method,
-    load_run,
-    training_kl,
-)
+from stochmotion.evaluation.conditions import build_conditions
+from stochmotion.evaluation.predictors import TrainedPredictor, load_run
+from stochmotion.evaluation.scoring import EvaluationOptions, evaluate_method, training_kl
 from stochmotion.model import Backbone
 
 SCHEMES = {
@@ -36,13 +31,13 @@ def test_tr_kl_is_the_evaluated_model_s_kl_on_seeded_training_windows(release_mo
     torch.manual_seed(123)
     before = torch.rand(3)
     torch.manual_seed(123)
-    value, note = training_kl(model, release_module, n_windows=40, seed=7, batch=16)
+    value, note = training_kl(model.network, release_module, n_windows=40, seed=7, batch=16)
     assert torch.equal(torch.rand(3), before)  # the other metrics' draws are untouched
-    assert training_kl(model, release_module, n_windows=40, seed=7, batch=16)[0] == value  # reproducible
-    assert training_kl(model, release_module, n_windows=40, seed=8, batch=16)[0] != pytest.approx(value)
+    assert training_kl(model.network, release_module, n_windows=40, seed=7, batch=16)[0] == value  # reproducible
+    assert training_kl(model.network, release_module, n_windows=40, seed=8, batch=16)[0] != pytest.approx(value)
     # By hand: the same 40 windows in one batch (one index set per batch, as in training), the
     # posterior's KL without any annealing weight.
-    one_batch, _ = training_kl(model, release_module, n_windows=40, seed=7, batch=40)
+    one_batch, _ = training_kl(model.network, release_module, n_windows=40, seed=7, batch=40)
     picks = torch.randint(len(release_module.train_set), (40,), generator=torch.Generator().manual_seed(7))
     items = [release_module.train_set[int(i)] for i in picks]
     torch.manual_seed(7)
@@ -53,10 +48,10 @@ def test_tr_kl_is_the_evaluated_model_s_kl_on_seeded_training_windows(release_mo
 
 
 def evaluate(model: Backbone, module, name: str) -> dict:
-    method = TrainedMethod(model, name)
+    predictor = TrainedPredictor(model.network, name)
     options = EvaluationOptions(k=3, n_conditions=4, stride=15, euler_k=2, inception=False, quality=False)
-    extras = {"training_kl": lambda: training_kl(model, module, 16, 0), "kl_train_log": 1.5}
-    return evaluate_method(method, module, options, extras)[0]
+    extras = {"training_kl": lambda: training_kl(model.network, module, 16, 0), "kl_train_log": 1.5}
+    return evaluate_method(predictor, module, options, extras)[0]
 
 
 def test_walker_s_kl_tr_kl_and_elbo_are_not_comparable_and_keep_their_per_step_values(release_module):
@@ -79,7 +74,7 @@ def test_a_scheme_without_posterior_has_n_a_kl_and_an_elbo_of_its_reconstruction
     assert metrics["cell_status"] == {"kl_test": "N/A", "kl_train": "N/A"}
     assert metrics["kl_test"] is None and metrics["kl_train"] is None
     assert metrics["elbo"] == metrics["reconstruction_test"] > 0
-    assert metrics["parameters_sampling"] == model_for("barsoum").parameter_counts()["sampling"]
+    assert metrics["parameters_sampling"] == model_for("barsoum").network.parameter_counts()["sampling"]
     assert metrics["noise_weight_norms"]["noise_initial"] > 0  # Table 1's note: ||W|| at initialisation
 
 
@@ -103,7 +98,7 @@ def write_run(run, model: Backbone) -> None:
     trainer.strategy.connect(model)
     trainer.save_checkpoint(run / "checkpoints" / "last.ckpt")
     with torch.no_grad():
-        model.pose_head.bias.add_(1.0)
+        model.network.pose_head.bias.add_(1.0)
     trainer.save_checkpoint(run / "checkpoints" / "best.ckpt")
     (run / "metrics.json").write_text(json.dumps({"best_checkpoint": "/elsewhere/best.ckpt"}))
 
@@ -114,7 +109,7 @@ def test_the_model_at_the_end_of_training_is_evaluated_unless_best_is_asked_for(
     last, *_ = load_run(run, None, None)
     best, *_ = load_run(run, None, None, "best")
     assert last.checkpoint == run / "checkpoints" / "last.ckpt" and best.checkpoint == run / "checkpoints" / "best.ckpt"
-    assert torch.equal(best.model.pose_head.bias, last.model.pose_head.bias + 1.0)
+    assert torch.equal(best.network.pose_head.bias, last.network.pose_head.bias + 1.0)
     (run / "checkpoints" / "last.ckpt").unlink()
     with pytest.raises(ValueError, match="has no last checkpoint .* checkpoint_choice=best evaluates the other one"):
         load_run(run, None, None)

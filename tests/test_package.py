@@ -131,11 +131,21 @@ print(sorted(m for m in sys.modules if m.startswith("stochmotion.training.") or 
     assert "stochmotion.training.run" not in imported and "stochmotion.model" not in imported
 
 
+def test_run_directories_are_read_without_torch_lightning_or_hydra():
+    """`stochmotion.training.rundir` (run_status, the file names) is standard library only."""
+    heavy = "{'torch', 'lightning', 'omegaconf', 'hydra'}"
+    done = python(
+        f"import sys, stochmotion.training.rundir; print(sorted(m for m in sys.modules if m.split('.')[0] in {heavy}))"
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "[]"
+
+
 def test_a_run_saved_before_the_modules_moved_still_resumes_with_its_callbacks_and_loggers(tmp_path):
     from hydra.utils import get_class
     from omegaconf import OmegaConf
 
-    from stochmotion.training.run import MOVED_TARGETS, load_run_config
+    from stochmotion.training.resume import MOVED_TARGETS, load_run_config
 
     run = tmp_path / "run"
     run.mkdir()

@@ -121,14 +121,9 @@ class StillMethod:
 
 
 def test_command_line_writes_the_record_and_both_figures(tmp_path, monkeypatch):
-    from stochmotion.evaluation import protocol
-    from stochmotion.reports import reproduce
-
     data = MotionDataModule(dataset="synthetic", synthetic={"n_train": 40, "n_val": 8, "n_test": 60})
-    monkeypatch.setattr(
-        protocol, "load_run", lambda run, checkpoint, source, choice="last": (StillMethod(), data, {}, [])
-    )
-    monkeypatch.setattr(reproduce, "git_state", lambda: {"commit": None})
+    monkeypatch.setattr(qf, "load_run", lambda run, checkpoint, source, choice="last": (StillMethod(), data, {}, []))
+    monkeypatch.setattr(qf, "git_state", lambda: {"commit": None})
     out = tmp_path / "out"
     assert qf.main([str(tmp_path / "run"), "--out", str(out), "--quality-n", "30", "--epochs", "1"]) == 0
     record = json.loads((out / "features_synthetic.json").read_text())

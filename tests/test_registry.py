@@ -13,8 +13,9 @@ import pytest
 from conftest import copy_checkout, small_h36m_files, write_release
 
 from stochmotion import methods
-from stochmotion.reports import figures, reproduce
-from stochmotion.reports.sweeps import load_sweep
+from stochmotion.drivers import reproduce
+from stochmotion.drivers.sweeps import load_sweep
+from stochmotion.reports import figures
 from stochmotion.reports.tables import table1_spec, table2_spec, table3_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,11 +176,11 @@ def test_a_scheme_added_as_two_files_trains_and_joins_sweeps_tables_and_figures(
     )
     assert evaluated.returncode == 0, evaluated.stderr[-3000:]
 
-    listed = run("-m", "stochmotion.reports.sweeps", "table1", "--scale", "smoke", "--dry-run")
+    listed = run("-m", "stochmotion.drivers.sweeps", "table1", "--scale", "smoke", "--dry-run")
     assert listed.returncode == 0, listed.stderr[-3000:]
     axis = listed.stdout.splitlines()[0]
     assert f"x conditioning yan,walker,barsoum,mixmatch,{name} x" in axis, axis
-    dry_figures = run("-m", "stochmotion.reports.sweeps", "fig56", "--scale", "smoke", "--dry-run")
+    dry_figures = run("-m", "stochmotion.drivers.sweeps", "fig56", "--scale", "smoke", "--dry-run")
     assert f",{name} x" in dry_figures.stdout.splitlines()[0]
 
     out = tmp_path / "report"

@@ -16,8 +16,9 @@ import pytest
 import yaml
 
 from stochmotion.project import default_literature
+from stochmotion.reports.cli import main
 from stochmotion.reports.discovery import collect
-from stochmotion.reports.tables import DATASET_LABELS, HORIZONS_MS, main, table1_spec
+from stochmotion.reports.tables import DATASET_LABELS, HORIZONS_MS, table1_spec
 
 EULER = {"80": 0.394, "160": 0.678, "320": 0.986, "400": 1.152, "560": 1.351, "1000": 1.3155}
 ROOT = Path(__file__).resolve().parents[1]

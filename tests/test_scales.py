@@ -18,10 +18,10 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from stochmotion import scales
+from stochmotion.drivers import reproduce, sweeps
 from stochmotion.evaluators import cli
 from stochmotion.evaluators.action import ActionClassifierConfig, cache_key
 from stochmotion.evaluators.quality import QualityClassifierConfig
-from stochmotion.reports import reproduce, sweeps
 
 ROOT = Path(__file__).resolve().parents[1]
 DRY_RUNS = ROOT / "tests" / "fixtures" / "dry_runs"

@@ -1,5 +1,5 @@
 """The sweeps of sweeps/ (Hydra multirun definitions), their Makefile targets, and the resumable
-CPU-scale reproduction (stochmotion.reports.sweeps, stochmotion.reports.reproduce).
+CPU-scale reproduction (stochmotion.drivers.sweeps, stochmotion.drivers.reproduce).
 
 Configs are composed with Hydra's compose API; one real multirun and one real reproduction run
 at the `smoke` scale on a small Human3.6M-format release built on the fly.
@@ -23,12 +23,13 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from scripts import run_script
 
 from stochmotion import scales
-from stochmotion.reports import reproduce
-from stochmotion.reports.sweeps import (
+from stochmotion.drivers import reproduce
+from stochmotion.drivers.commands import multirun_command as train_command
+from stochmotion.drivers.record import LOG_FILE, machine, read_log, write_record
+from stochmotion.drivers.sweeps import (
     available_sweeps,
     load_sweep,
     main,
-    train_command,
     training_runs,
 )
 
@@ -94,11 +95,11 @@ def test_makefile_targets_call_the_drivers():
 
     out = dry("sweep-table1", "SCALE=paper", "JOBS=4", "LAUNCHER=slurm", "SEEDS=0,1,2")
     assert (
-        "-m stochmotion.reports.sweeps table1 --scale paper --jobs 4 --launcher slurm" in out and "--seeds 0,1,2" in out
+        "-m stochmotion.drivers.sweeps table1 --scale paper --jobs 4 --launcher slurm" in out and "--seeds 0,1,2" in out
     )
-    assert "-m stochmotion.reports.sweeps table23 " in dry(
+    assert "-m stochmotion.drivers.sweeps table23 " in dry(
         "sweep-table2"
-    ) and "-m stochmotion.reports.sweeps fig56 " in dry("sweep-fig56")
+    ) and "-m stochmotion.drivers.sweeps fig56 " in dry("sweep-fig56")
     assert "--dataset all" in dry("reproduce-cpu") and "--dataset cmu" in dry("reproduce-cpu", "DATASET=cmu")
     assert "-m stochmotion.reports --runs r --out o" in dry("tables", "RUNS=r", "OUT=o")
 
@@ -166,14 +167,14 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
         f"data.cache_dir={tmp_path / 'cache'}",
         "--report-arg=--no-figures",  # the tables only: tests/test_figures.py draws the figures from runs
     ]
-    done = run_script(["-m", "stochmotion.reports.reproduce", *args], cwd=ROOT)
+    done = run_script(["-m", "stochmotion.drivers.reproduce", *args], cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
     run = reproduce.run_dir(tmp_path / "runs", "h36m", "none", 0)
     assert (run / "eval" / "metrics.json").is_file()
     for baseline in reproduce.baselines():
         assert (reproduce.baseline_dir(tmp_path / "runs", "h36m", baseline) / "metrics.json").is_file()
     assert reproduce.main(args) == 0  # everything done already: only the report
-    entries = reproduce.read_log(tmp_path / "runs")
+    entries = read_log(tmp_path / "runs")
     second = [e for e in entries if e["invocation"] == entries[-1]["invocation"] and e.get("event") == "step"]
     assert [e["step"] for e in second] == ["report"]
     record = json.loads((tmp_path / "out" / "reproduction.json").read_text())
@@ -181,7 +182,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert set(record["wall_s"]["per_method"]["h36m/none"]) == {"train", "evaluate"}
     text = (tmp_path / "out" / "REPRODUCTION.md").read_text()
     assert (
-        "stochmotion.reports.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
+        "stochmotion.drivers.reproduce" in text and "git commit" in text and "cpu_count" in text and "h36m/none" in text
     )
     assert "min from start to end" in text and "steps of parallel jobs overlap" in text
     assert f"{ROOT}/" not in text and f"`{tmp_path / 'runs'}`" in text  # paths below the repository shown relative
@@ -281,11 +282,11 @@ def test_train_only_trains_and_leaves_evaluation_and_report_to_a_later_invocatio
 def test_a_record_names_the_versions_that_made_it(tmp_path):
     runs = tmp_path / "runs"
     runs.mkdir()
-    facts = reproduce.machine()
+    facts = machine()
     assert facts["versions"]["torch"] and facts["versions"]["lightning"] and facts["versions"]["hydra-core"]
     entry = {"invocation": "a", "event": "start", "command": "x", "started": "t", "git": {}, "machine": facts}
-    (runs / reproduce.LOG_FILE).write_text(json.dumps(entry) + "\n")
-    json_path, md_path = reproduce.write_record(runs, tmp_path / "out")
+    (runs / LOG_FILE).write_text(json.dumps(entry) + "\n")
+    json_path, md_path = write_record(runs, tmp_path / "out")
     text = md_path.read_text()
     for package in ("torch", "lightning", "hydra-core", "torchmetrics"):
         assert f"{package} {facts['versions'][package]}" in text

@@ -19,7 +19,8 @@ from scripts import run_script
 
 from stochmotion import methods
 from stochmotion.model import Backbone
-from stochmotion.training.run import load_run_config, train
+from stochmotion.training.resume import load_run_config
+from stochmotion.training.run import train
 
 os.environ["WANDB_MODE"] = "disabled"
 
@@ -105,8 +106,8 @@ def test_checkpoint_round_trip(trained):
     assert state.keys() == state_loaded.keys()
     assert all(torch.equal(state[k], state_loaded[k]) for k in state)
     # The rotations constant in the training data travel with the checkpoint (SPEC 3.1).
-    assert loaded.constants == objects["datamodule"].constants and loaded.constants.joints
-    assert torch.equal(loaded.held_joints, objects["datamodule"].constants.joint_mask())
+    assert loaded.network.constants == objects["datamodule"].constants and loaded.network.constants.joints
+    assert torch.equal(loaded.network.held_joints, objects["datamodule"].constants.joint_mask())
     observed = next(iter(objects["datamodule"].val_dataloader()))["observed"][:2]
     model.eval()
     torch.manual_seed(1)
@@ -159,7 +160,7 @@ def test_the_compiled_path_resumes_and_matches_eager(tmp_path):
     config.trainer.max_epochs = 2
     OmegaConf.save(config, interrupted / "config.yaml")
     resumed, objects = train(OmegaConf.create({"resume": str(interrupted)}))
-    assert "decode_steps" in objects["model"].__dict__["_compiled"]
+    assert "decode_steps" in objects["model"].network.__dict__["_compiled"]
     assert resumed["global_step"] == eager["global_step"] == 4
     for key in ("val/elbo", "kl_train_final"):
         assert resumed[key] == pytest.approx(eager[key], rel=1e-4)

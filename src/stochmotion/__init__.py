@@ -2,7 +2,7 @@
 
 The research core lies at the top of the package (conditioning, mixmatch, model, schedules,
 geometry, skeleton, with baselines/ and metrics/); data/ reads and prepares the datasets;
-training/, evaluation/, evaluators/ and reports/ are the infrastructure around it.
+training/, evaluation/, evaluators/, reports/ and drivers/ are the infrastructure around it.
 """
 
 if __name__ != "stochmotion":  # `import src.stochmotion` from the checkout would be a second copy

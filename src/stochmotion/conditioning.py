@@ -61,6 +61,13 @@ def weight_norm(*weights: Tensor) -> float:
     return float(torch.sqrt(functools.reduce(operator.add, (w.detach().pow(2).sum() for w in weights))))
 
 
+def in_checkpoint(state_keys: set[str], name: str) -> bool:
+    """Whether a checkpoint's state-dict keys hold the scheme's `name` (e.g. "latent_map.0.weight"):
+    under "network.conditioning.", or "conditioning." in a checkpoint written before the network
+    was a submodule (`upgrade_options`)."""
+    return any(key == f"conditioning.{name}" or key.endswith(f".conditioning.{name}") for key in state_keys)
+
+
 class ResBlock2(nn.Module):
     """Two-layer residual block L -> out: r = W_s v + W_2 relu(W_1 v) (Mix-and-Match's; SPEC 3.2)."""
 
@@ -126,8 +133,8 @@ class Conditioning(nn.Module):
     def upgrade_options(cls, options: dict, state_keys: set[str]) -> dict:
         """The options under which a checkpoint written by an older version of the scheme loads as it was.
 
-        options: the scheme's config saved in the checkpoint; state_keys: its
-        state-dict keys (the scheme's under "conditioning."). Default: unchanged.
+        options: the scheme's config saved in the checkpoint; state_keys: its state-dict
+        keys (`in_checkpoint` finds the scheme's among them). Default: unchanged.
         """
         return options
 
@@ -151,7 +158,7 @@ class Conditioning(nn.Module):
         """The standard-normal draws of a whole decoding, (steps, N, step_input_size), or None.
 
         Drawn before decoding starts, so that the decoder's steps hold no random draw (the
-        compiled and the eager decoder then take the same draws; `Backbone.decode`).
+        compiled and the eager decoder then take the same draws; `MotionNetwork.decode`).
         """
         if not self.step_input_size:
             return None

@@ -34,6 +34,8 @@ def user_error(error: BaseException) -> BaseException | None:
     Hydra wraps what a constructor raises during `instantiate` (a data module refusing its
     options, say): the wrapped error is the one judged, and reported.
     """
+    # Here, not at the top: train.py and evaluate.py import this module before anything heavy, and
+    # the error classes live in modules that import Hydra, numpy and Lightning.
     from hydra.errors import InstantiationException
 
     from stochmotion.data.readers import DataFormatError

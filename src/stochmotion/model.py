@@ -1,52 +1,32 @@
-"""The shared backbone (SPEC 3.1): one LightningModule for every conditioning scheme.
+"""The shared backbone's training (SPEC 3.1): one LightningModule around `MotionNetwork`.
 
-    observed (B, t, J, 4) --past_encoder GRU--> h_t (B, L)
-    future   (B, T, J, 4) --future_encoder GRU--> h_T (B, L)          (training only)
-    conditioning(h_t, h_T) --> h_z (B, L), KL (B,)                    (SPEC 3.2)
-    decoder GRU cell from h_z, autoregressive from the last observed pose:
-        x_{k+1} = normalise(x_k + head(h_k)) per joint                 (residual quaternions)
-        joints constant in the training data keep their constant rotation, and
-        quaternion components that are zero there stay exactly zero   (SPEC 3.1)
+The network (`stochmotion.network`) computes; this module trains it. Loss:
+L = L_rot + L_skl + lambda * KL, minimised as errors, with L_rot and L_skl the network's
+losses averaged over the batch (`MotionNetwork.losses`, `reconstruction`). lambda follows a
+logistic curve, teacher forcing a linear decay per epoch, and the curriculum of variation a
+linear ramp in steps (`stochmotion.schedules`).
 
-Loss: L = L_rot + L_skl + lambda * KL, minimised as errors. L_rot is the
-sign-aware squared quaternion error over the joints that are predicted (the
-constant joints are not), L_skl the squared error of forward-kinematics
-positions (metres) after global alignment (root rotation and translation
-zeroed); both are summed over frames and joints (and x, y, z) and
-averaged over the batch, like a Gaussian log-likelihood, and the KL is summed
-over latent dimensions (and over steps for per-step schemes). lambda follows a
-logistic curve, teacher forcing a linear decay per epoch, and the curriculum
-of variation a linear ramp in steps (`stochmotion.schedules`).
-
-The backbone never looks at which scheme it holds: it calls the
-`stochmotion.conditioning.Conditioning` hooks, and the scheme is built from its
-config's `_target_` (`conf/conditioning/*.yaml`).
+Checkpoints hold the network's state under "network."; checkpoints written before the
+network was a submodule hold it at the top level and are moved into that layout when they
+load, to sample or to resume training (`network_layout`).
 """
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, NamedTuple, cast
+from typing import Any, cast
 
 import hydra
 import lightning as L
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torch import Tensor, nn
+from torch import Tensor
 
-from stochmotion.conditioning import Conditioning, weight_norm
-from stochmotion.data.constants import ConstantRotations
-from stochmotion.geometry import quat_normalize, quat_sign_aware_sq_error
-from stochmotion.methods import strip_report
+from stochmotion.conditioning import Conditioning
+from stochmotion.network import DECODE_CHUNK, MotionNetwork, Samples
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
-from stochmotion.skeleton import skeleton_for
+from stochmotion.skeleton import Skeleton
 
-DECODE_CHUNK = 10  # the default of `decode_chunk`: decoder steps per compiled call (`Backbone.decode`)
-RECOMPILE_LIMIT = 64  # graphs per compiled method (`Backbone.fast`)
-
-
-class Samples(NamedTuple):
-    quaternions: Tensor  # (B, K, T, J, 4) local unit quaternions
-    positions: Tensor  # (B, K, T, J, 3) forward kinematics, metres, root at the origin
+NETWORK = "network."  # the prefix of the network's keys in a checkpoint's state dict
 
 
 def _plain(config: Mapping | None) -> dict:
@@ -55,36 +35,32 @@ def _plain(config: Mapping | None) -> dict:
     return dict(config or {})
 
 
-class Backbone(L.LightningModule):
-    """Past/future GRU encoders, a conditioning scheme and a GRU-cell decoder (SPEC 3.1).
+def network_layout(state_dict: Mapping[str, Any]) -> dict[str, Any]:
+    """A checkpoint's state dict with the network's keys under "network.".
 
-    Args:
-        conditioning: the scheme's config, `_target_` plus its own options;
-            hidden_size and pose_size are filled in here.
-        skeleton: dataset name for `skeleton_for` ("synthetic", "h36m", "cmu").
-        n_predicted: default horizon T of `sample`.
-        hidden_size: L, of both encoders, the decoder and h_z.
+    Every key of a checkpoint written before the network was a submodule was the network's
+    ("past_encoder.weight_ih_l0", "conditioning.latent_map.0.weight", ...); the parameters keep
+    their order, so the optimizer state saved with them still matches.
+    """
+    if any(key.startswith(NETWORK) for key in state_dict):
+        return dict(state_dict)
+    return {NETWORK + key: value for key, value in state_dict.items()}
+
+
+class Backbone(L.LightningModule):
+    """`MotionNetwork` trained with teacher forcing, KL annealing and a curriculum (SPEC 3.1).
+
+    Args (the hyper-parameters of conf/model/backbone.yaml, saved in every checkpoint):
         lr: Adam learning rate.
         teacher_forcing_epochs: epochs over which P_tf falls from 1 to 0.
         kl_annealing: `KLAnnealing` options (steepness, midpoint in steps).
         curriculum: `Curriculum` options (start_step, end_step).
-        rot_weight, skl_weight: weights of L_rot and L_skl (1 and 1 in the paper).
-        constants: `ConstantRotations.to_dict()` of the training data (train.py
-            fills it in from the data module); None holds nothing.
-        hold_constant: whether the decoder holds those rotations (SPEC 3.1); false
-            predicts every joint freely (an ablation; checkpoints written before
-            this option have no `constants` and hold nothing).
-        compile: run the decoder steps, the losses and the sampled futures' forward
-            kinematics through torch.compile (the exact fast path; `fast`). Results
-            equal the eager ones up to floating-point reassociation.
-        decode_chunk: decoder steps per compiled graph (`decode`). Longer graphs make
-            fewer calls and take longer to compile; the results do not depend on it.
+        the others: the network's (`MotionNetwork`): conditioning (the scheme's config),
+            skeleton, n_predicted, hidden_size, rot_weight, skl_weight, constants (of the
+            training data; train.py fills them in from the data module), hold_constant
+            (checkpoints written before this option have no `constants` and hold nothing),
+            compile (the exact fast path) and decode_chunk.
     """
-
-    # Buffers (register_buffer), derived from the hyper-parameters.
-    held_joints: Tensor  # (J,) bool
-    held_quaternions: Tensor  # (J, 4)
-    free_components: Tensor  # (J, 4)
 
     def __init__(
         self,
@@ -103,65 +79,77 @@ class Backbone(L.LightningModule):
         compile: bool = False,
         decode_chunk: int = DECODE_CHUNK,
     ):
-        if decode_chunk < 1:
-            raise ValueError(f"model.decode_chunk={decode_chunk}; expected a number of decoder steps, at least 1")
         conditioning, kl_annealing, curriculum = map(_plain, (conditioning, kl_annealing, curriculum))
         constants = _plain(constants) or None
         super().__init__()
         self.save_hyperparameters()
-        self.skeleton = skeleton_for(skeleton)
-        self.n_joints = self.skeleton.n_joints
-        self.pose_size = pose = 4 * self.n_joints  # P
-        self.n_predicted = n_predicted
-        self.constants = ConstantRotations.from_dict(constants) if constants else None
-        if self.constants is not None and self.constants.n_joints != self.n_joints:
-            raise ValueError(
-                f"model.constants describe {self.constants.n_joints} joints; "
-                f"the {skeleton} skeleton has {self.n_joints}"
-            )
-        held = self.constants if (self.constants is not None and hold_constant) else ConstantRotations(self.n_joints)
-        # Derived from the hyper-parameters, so not saved in the state dict (older checkpoints lack them).
-        self.register_buffer("held_joints", held.joint_mask(), persistent=False)  # (J,)
-        self.register_buffer("held_quaternions", held.quaternion_table(), persistent=False)  # (J, 4)
-        self.register_buffer("free_components", held.component_mask(), persistent=False)  # (J, 4)
-
-        self.past_encoder = nn.GRU(pose, hidden_size, batch_first=True)
-        self.future_encoder = nn.GRU(pose, hidden_size, batch_first=True)
-        # The `report:` block says how reports show the scheme (stochmotion.methods), not how to build it.
-        self.conditioning: Conditioning = hydra.utils.instantiate(
-            strip_report(conditioning), hidden_size=hidden_size, pose_size=pose
+        self.network = MotionNetwork(
+            conditioning,
+            skeleton=skeleton,
+            n_predicted=n_predicted,
+            hidden_size=hidden_size,
+            rot_weight=rot_weight,
+            skl_weight=skl_weight,
+            constants=constants,
+            hold_constant=hold_constant,
+            compile=compile,
+            decode_chunk=decode_chunk,
         )
-        if not self.conditioning.encodes_future:
-            # Neither run nor trained (DDP needs every trained parameter in every step); kept so
-            # that every scheme's checkpoints have one layout.
-            self.future_encoder.requires_grad_(False)
-        self.decoder = nn.GRUCell(pose + self.conditioning.step_input_size, hidden_size)
-        self.pose_head = nn.Linear(hidden_size, pose)  # residual on the previous pose
-        # Zero residual at initialisation: training starts from the zero-velocity baseline.
-        nn.init.zeros_(self.pose_head.weight)
-        nn.init.zeros_(self.pose_head.bias)
-
         self.teacher_forcing = TeacherForcing(teacher_forcing_epochs)
         self.kl_annealing = KLAnnealing(**kl_annealing)
         self.curriculum = Curriculum(**curriculum)
+
+    # ------------------------------------------------------------- the network's use
+    # What a user of a trained model calls (docs/training.md); the rest is `network`'s.
+    @property
+    def conditioning(self) -> Conditioning:
+        return self.network.conditioning
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self.network.skeleton
+
+    @property
+    def n_joints(self) -> int:
+        return self.network.n_joints
+
+    def forward(self, observed: Tensor, future: Tensor, p_tf: float = 0.0) -> tuple[Tensor, Tensor]:
+        """`MotionNetwork.forward`: the posterior reconstruction (B, T, J, 4) and KL (B,)."""
+        return self.network(observed, future, p_tf)
+
+    def sample(self, observed: Tensor, k: int, steps: int | None = None, **prior_options) -> Samples:
+        """`MotionNetwork.sample`: K futures per condition, (B, t, J, 4) -> Samples (B, K, T, J, 4|3)."""
+        return self.network.sample(observed, k, steps, **prior_options)
+
+    def initial_states(self, observed: Tensor, k: int, **prior_options) -> Tensor:
+        """`MotionNetwork.initial_states`: h_z of K prior samples, (B, t, J, 4) -> (B, K, L)."""
+        return self.network.initial_states(observed, k, **prior_options)
+
+    def noise_weight_norms(self) -> dict[str, float]:
+        """`MotionNetwork.noise_weight_norms` (SPEC 5)."""
+        return self.network.noise_weight_norms()
 
     # ---------------------------------------------------------------- checkpoints
     @classmethod
     def load(cls, checkpoint: str | Path, map_location: str | torch.device = "cpu") -> "Backbone":
         """`load_from_checkpoint`, with the scheme's options upgraded for a checkpoint of an older
         version (e.g. Mix-and-Match before `placement`: it loads with placement=rank and samples as
-        it did)."""
+        it did), of either state-dict layout (`network_layout`)."""
         state = torch.load(checkpoint, map_location="cpu", weights_only=True, mmap=True)
         options = dict(state.get("hyper_parameters", {}).get("conditioning") or {})
         scheme: type[Conditioning] = Conditioning
         if "_target_" in options:
             scheme = hydra.utils.get_class(options["_target_"])
-        upgraded = scheme.upgrade_options(options, set(state.get("state_dict", {})))
+        upgraded = scheme.upgrade_options(options, set(network_layout(state.get("state_dict", {}))))
         extra: dict[str, Any] = {"conditioning": upgraded} if upgraded != options else {}
         return cls.load_from_checkpoint(checkpoint, map_location=map_location, **extra)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
-        """Refuse, in one line naming the options, a checkpoint that needs options this model lacks."""
+        """Move the state dict into today's layout (`network_layout`; Lightning loads it after this
+        hook, from `load_from_checkpoint` and when resuming), and refuse, in one line naming the
+        options, a checkpoint that needs options this model lacks."""
+        if "state_dict" in checkpoint:
+            checkpoint["state_dict"] = network_layout(checkpoint["state_dict"])
         options = dict(self.hparams["conditioning"])
         upgraded = type(self.conditioning).upgrade_options(options, set(checkpoint.get("state_dict", {})))
         if upgraded != options:
@@ -170,226 +158,14 @@ class Backbone(L.LightningModule):
                 f"the checkpoint was written by an older version of {options.get('_target_')}; load it with {needed}"
             )
 
-    # ------------------------------------------------------------------ pieces
-    def hold(self, poses: Tensor) -> Tensor:
-        """Unnormalised poses (..., J, 4) -> unit quaternions with the constant rotations held (SPEC 3.1)."""
-        poses = quat_normalize(poses * self.free_components)
-        return torch.where(self.held_joints[:, None], self.held_quaternions, poses)
-
-    def encode(self, encoder: nn.GRU, poses: Tensor) -> Tensor:
-        """(B, F, J, 4) -> final hidden state (B, L)."""
-        assert poses.shape[-2:] == (self.n_joints, 4), poses.shape
-        _, h = encoder(poses.flatten(2))  # h: (1, B, L)
-        return h[-1]
-
-    def decode(
-        self,
-        h_z: Tensor,
-        last_pose: Tensor,
-        steps: int,
-        future: Tensor | None = None,
-        p_tf: float = 0.0,
-    ) -> tuple[Tensor, Tensor]:
-        """Autoregressive decoding from h_z (N, L) and the last observed pose (N, J, 4).
-
-        future (N, T, J, 4): the ground truth, for teacher forcing with
-        probability p_tf per step and sequence, and for per-step posteriors;
-        None when sampling. Returns poses (N, T, J, 4) and the per-step KL (N,).
-
-        Every random draw of the decoding is taken here, before the first step: the
-        teacher-forcing coins and the scheme's per-step noise (`Conditioning.step_noise`).
-        The steps themselves draw nothing, so the compiled decoder (`model.compile`) takes
-        exactly the eager decoder's draws. They run `decode_chunk` at a time, the compiled
-        function being one graph of that many steps; a last, shorter chunk runs eagerly.
-        """
-        n = h_z.shape[0]
-        coins = None  # (T, N, 1): feed the truth at the next step; drawn only while p_tf > 0
-        if future is not None and p_tf > 0.0:
-            coins = torch.rand(steps, n, 1, device=h_z.device) < p_tf
-        elif future is not None and torch.is_grad_enabled():  # training after teacher forcing: the
-            coins = h_z.new_zeros(steps, n, 1, dtype=torch.bool)  # same graph, no draw
-        noise = self.conditioning.step_noise(steps, n, h_z)  # (T, N, D) or None
-        targets = future.flatten(2) if future is not None else None  # (N, T, P)
-        # Contiguous inputs: a compiled graph is specialised on its inputs' strides, and these
-        # would otherwise carry the window's length (t + T) into it.
-        x, h = last_pose.flatten(1).contiguous(), h_z  # (N, P), (N, L)
-        if self.hparams.get("compile", False) and h.requires_grad and not x.requires_grad:
-            # Every later chunk's x, the previous chunk's last pose, requires grad; a graph is
-            # specialised on that, and the first chunk would otherwise compile a second one.
-            x = x.detach().requires_grad_()
-        kl = h_z.new_zeros(n)
-        poses = []
-        length = self.hparams.get("decode_chunk", DECODE_CHUNK)  # checkpoints from before the option: the default
-        for start in range(0, steps, length):
-            stop = min(start + length, steps)
-            run = self.fast("decode_steps") if stop - start == length else self.decode_steps
-            x, h, chunk, chunk_kl = run(
-                x,
-                h,
-                None if targets is None else targets[:, start:stop].contiguous(),
-                None if coins is None else coins[start:stop],
-                None if noise is None else noise[start:stop],
-                stop - start,
-            )
-            poses.append(chunk)
-            kl = kl + chunk_kl
-        return torch.cat(poses, dim=1).view(n, steps, self.n_joints, 4), kl
-
-    def decode_steps(
-        self,
-        x: Tensor,
-        h: Tensor,
-        targets: Tensor | None,
-        coins: Tensor | None,
-        noise: Tensor | None,
-        steps: int,
-    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """`steps` decoder steps, deterministic given their draws (see `decode`).
-
-        x (N, P) the previous pose, h (N, L) the state; targets (N, steps, P) the truth or
-        None; coins (steps, N, 1) teacher forcing or None; noise (steps, N, D) or None.
-        Returns the last input pose, the state, the poses (N, steps, P) and the KL (N,).
-        """
-        n = h.shape[0]
-        kl = h.new_zeros(n)
-        poses = []
-        for k in range(steps):
-            target = targets[:, k] if targets is not None else None  # (N, P)
-            if self.conditioning.step_input_size:
-                assert noise is not None, "a scheme with a step input draws its step noise (decode)"
-                extra, step_kl = self.conditioning.step_input(x, target, noise[k])  # (N, D), (N,)
-                x_in, kl = torch.cat([x, extra], dim=-1), kl + step_kl
-            else:
-                x_in = x
-            h = self.decoder(x_in, h)  # (N, L)
-            pose = self.hold((x + self.pose_head(h)).view(n, self.n_joints, 4)).flatten(1)
-            poses.append(pose)
-            if coins is None:
-                x = pose
-            else:
-                assert target is not None, "teacher-forcing coins come with the targets (decode)"
-                x = torch.where(coins[k], target, pose)
-        return x, h, torch.stack(poses, dim=1), kl
-
-    # ---------------------------------------------------------------- compiled path
-    def fast(self, name: str):
-        """The method `name`, compiled with torch.compile when `model.compile` is on (else as it is).
-
-        Compiled once per model and method; the graphs are deterministic functions of their
-        inputs (no random draws inside), so the compiled path gives the eager path's results
-        up to floating-point reassociation (tests/model/test_compiled.py).
-        """
-        method = getattr(self, name)
-        if not self.hparams.get("compile", False):
-            return method
-        compiled = self.__dict__.setdefault("_compiled", {})
-        if name not in compiled:  # compile_mode: torch.compile's mode, e.g. "reduce-overhead" (CUDA graphs)
-            # One graph per batch size, hidden size, skeleton, scheme, grad mode and autocast state,
-            # all of one code object: a process that trains, validates and samples several models
-            # (the benchmark, training curves) needs more than dynamo's default of 8.
-            torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
-            # dynamic=False: a new size (validation's batch after training's, the K futures of
-            # sampling) gets a static graph of its own, never a slower dynamic-shape graph.
-            mode = getattr(self, "compile_mode", None)
-            compiled[name] = torch.compile(method, fullgraph=True, dynamic=False, mode=mode)
-        return compiled[name]
-
-    def __getstate__(self) -> dict:
-        # Compiled functions are bound to this instance: a copy compiles its own.
-        return {k: v for k, v in super().__getstate__().items() if k != "_compiled"}
-
-    def forward(self, observed: Tensor, future: Tensor, p_tf: float = 0.0) -> tuple[Tensor, Tensor]:
-        """Posterior reconstruction: (B, t, J, 4), (B, T, J, 4) -> predicted (B, T, J, 4), KL (B,)."""
-        assert observed.shape[0] == future.shape[0], (observed.shape, future.shape)
-        h_t = self.encode(self.past_encoder, observed)  # (B, L)
-        h_future = self.encode(self.future_encoder, future) if self.conditioning.encodes_future else None  # (B, L)
-        h_z, kl = self.conditioning.posterior(h_t, h_future)
-        assert h_z.shape == h_t.shape and kl.shape == h_t.shape[:1], (h_z.shape, kl.shape)
-        predicted, step_kl = self.decode(h_z, observed[:, -1], future.shape[1], future, p_tf)
-        return predicted, kl + step_kl
-
-    def sequence_losses(self, predicted: Tensor, future: Tensor) -> dict[str, Tensor]:
-        """L_rot and L_skl of every sequence: (B, T, J, 4), (B, T, J, 4) -> {"rot": (B,), "skl": (B,)}."""
-        rot = quat_sign_aware_sq_error(predicted, future).masked_fill(self.held_joints, 0.0).sum((1, 2))
-        positions = self.skeleton.forward_kinematics(self.skeleton.align_globally(predicted))
-        with torch.no_grad():
-            truth = self.skeleton.forward_kinematics(self.skeleton.align_globally(future))
-        skl = (positions - truth).square().sum((1, 2, 3))
-        return {"rot": rot, "skl": skl}
-
-    def losses(self, predicted: Tensor, future: Tensor, kl: Tensor) -> dict[str, Tensor]:
-        """L_rot, L_skl and KL, each averaged over the batch (see the module docstring)."""
-        terms = self.fast("sequence_losses")(predicted, future)
-        return {"rot": terms["rot"].mean(), "skl": terms["skl"].mean(), "kl": kl.mean()}
-
-    def reconstruction(self, terms: dict[str, Tensor]) -> Tensor:
-        return self.hparams["rot_weight"] * terms["rot"] + self.hparams["skl_weight"] * terms["skl"]
-
-    # ---------------------------------------------------------------- sampling
-    @torch.no_grad()
-    def initial_states(self, observed: Tensor, k: int, **prior_options) -> Tensor:
-        """Decoder initial states h_z of K prior samples: (B, t, J, 4) -> (B, K, L).
-
-        prior_options go to the scheme's `prior` (e.g. Mix-and-Match's
-        share_indices / share_noise).
-        """
-        h_z = self.conditioning.prior(self.encode(self.past_encoder, observed), k, **prior_options)
-        assert h_z.shape == (observed.shape[0], k, self.hparams["hidden_size"]), h_z.shape
-        return h_z
-
-    @torch.no_grad()
-    def sample(self, observed: Tensor, k: int, steps: int | None = None, **prior_options) -> Samples:
-        """K futures per condition, vectorised over K: (B, t, J, 4) -> Samples (B, K, T, J, 4|3)."""
-        b, steps = observed.shape[0], steps or self.n_predicted
-        h_z = self.initial_states(observed, k, **prior_options).flatten(0, 1)  # (B K, L)
-        last = observed[:, -1:].expand(b, k, self.n_joints, 4).flatten(0, 1)  # (B K, J, 4)
-        poses, _ = self.decode(h_z, last, steps)  # (B K, T, J, 4)
-        quaternions = poses.view(b, k, steps, self.n_joints, 4)
-        return Samples(quaternions, self.fast("positions")(quaternions))
-
-    def positions(self, quaternions: Tensor) -> Tensor:
-        """Forward kinematics of local quaternions: (..., J, 4) -> (..., J, 3), root at the origin."""
-        return self.skeleton.forward_kinematics(quaternions)
-
-    def noise_weight_norms(self) -> dict[str, float]:
-        """Norms of the weights acting on z and on the condition, and their ratio (SPEC 5).
-
-        From the scheme for noise that enters h_z; for noise that enters the
-        decoder at every step, from the decoder's input columns (z_k against
-        the previous pose).
-        """
-        norms = dict(self.conditioning.noise_weight_norms())
-        if self.conditioning.step_input_size:
-            weight = self.decoder.weight_ih  # (3L, P + D)
-            norms.update(
-                noise=weight_norm(weight[:, self.pose_size :]),
-                condition=weight_norm(weight[:, : self.pose_size]),
-            )
-        norms["ratio"] = norms["noise"] / max(norms["condition"], 1e-12)
-        return norms
-
-    def parameter_counts(self) -> dict[str, int]:
-        """{"sampling": the parameters that sampling uses, "total": all} (Table 1's capacity column).
-
-        Sampling runs the past encoder, the scheme's prior path, the decoder cell and the pose
-        head; the future encoder and the scheme's posterior-only modules (`posterior_modules`)
-        serve training and the ELBO only.
-        """
-        unused = {id(p) for m in (self.future_encoder, *self.conditioning.posterior_modules()) for p in m.parameters()}
-        every = list(self.parameters())
-        return {
-            "sampling": sum(p.numel() for p in every if id(p) not in unused),
-            "total": sum(p.numel() for p in every),
-        }
-
     # ---------------------------------------------------------------- training
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         p_tf = self.teacher_forcing(self.current_epoch)
         kl_weight = self.kl_annealing(self.global_step)
         self.conditioning.set_variation(self.curriculum(self.global_step))
-        predicted, kl = self(batch["observed"], batch["future"], p_tf)
-        terms = self.losses(predicted, batch["future"], kl)
-        loss = self.reconstruction(terms) + kl_weight * terms["kl"]
+        predicted, kl = self.network(batch["observed"], batch["future"], p_tf)
+        terms = self.network.losses(predicted, batch["future"], kl)
+        loss = self.network.reconstruction(terms) + kl_weight * terms["kl"]
         size = len(batch["observed"])
         self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size)
         self.log_dict(
@@ -407,11 +183,11 @@ class Backbone(L.LightningModule):
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
         """Posterior reconstruction, fully autoregressive; val/elbo = rot + skl + KL (lambda = 1)."""
-        predicted, kl = self(batch["observed"], batch["future"], p_tf=0.0)
-        terms = self.losses(predicted, batch["future"], kl)
+        predicted, kl = self.network(batch["observed"], batch["future"], p_tf=0.0)
+        terms = self.network.losses(predicted, batch["future"], kl)
         options: dict[str, Any] = dict(on_epoch=True, batch_size=len(batch["observed"]), sync_dist=True)
         self.log_dict({f"val/{k}": v for k, v in terms.items()}, **options)
-        self.log("val/elbo", self.reconstruction(terms) + terms["kl"], prog_bar=True, **options)
+        self.log("val/elbo", self.network.reconstruction(terms) + terms["kl"], prog_bar=True, **options)
 
     def on_before_optimizer_step(self, optimizer: torch.optim.Optimizer) -> None:
         """Log the gradient norm before clipping."""

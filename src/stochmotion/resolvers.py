@@ -24,6 +24,7 @@ from omegaconf import OmegaConf
 
 from stochmotion.methods import schemes_resolver
 from stochmotion.project import default_cache_dir
+from stochmotion.training.distributed import launch
 
 
 def run_dir(resume: str | None, fresh: str, stamp: str) -> str:
@@ -38,8 +39,6 @@ def eval_dir(run_dir: str | None, fresh: str, stamp: str) -> str:
 
 def on_rank_zero(value, otherwise=None):
     """`value` on global rank 0, `otherwise` on the other ranks (`stochmotion.training.distributed`)."""
-    from stochmotion.training.distributed import launch
-
     return value if launch().is_rank_zero else otherwise
 
 

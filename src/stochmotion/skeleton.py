@@ -202,7 +202,7 @@ def in_frame_chunks(
     rotations: (..., J, 4) local unit quaternions; positions: (n, J, 4) float64 -> (n, J', 3),
     frame by frame (forward kinematics, with whatever the caller does first). Returns
     (..., J', 3) float32, without gradients. The evaluation's position metrics
-    (`stochmotion.evaluation.protocol.positions`) and the learned evaluators' inputs
+    (`stochmotion.evaluation.scoring.positions`) and the learned evaluators' inputs
     (`stochmotion.evaluators.inputs.EvaluatorInput`) both go through it, each with its own joints.
     """
     flat = rotations.detach().reshape(-1, *rotations.shape[-2:])

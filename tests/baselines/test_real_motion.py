@@ -8,7 +8,7 @@ import torch
 from stochmotion.baselines.real_motion import RealMotion
 from stochmotion.data.datamodule import MotionDataModule, release_rows_to_quat
 from stochmotion.data.protocols import euler_window_arrays, standard_windows
-from stochmotion.evaluation.protocol import build_conditions
+from stochmotion.evaluation.conditions import build_conditions
 
 
 @pytest.mark.parametrize("dataset", ["synthetic", "h36m"])

@@ -53,7 +53,7 @@ class Probe(Callback):
                 "starts": batch["start"].tolist(),
                 "indices": None if indices is None else indices.tolist(),
                 "rng": self._state,
-                "compiled": sorted(pl_module.__dict__.get("_compiled", {})),  # the methods model.compile ran
+                "compiled": sorted(pl_module.network.__dict__.get("_compiled", {})),  # the methods model.compile ran
             },
         )
 

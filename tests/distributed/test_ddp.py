@@ -374,7 +374,7 @@ def test_a_task_whose_peer_never_starts_fails_after_the_start_up_timeout(tmp_pat
 
 @pytest.mark.parametrize("launcher", ["basic", "slurm"])
 def test_a_ddp_sweep_is_refused_unless_slurm_starts_its_ranks(tmp_path, launcher):
-    from stochmotion.training.run import RunGuard
+    from stochmotion.training.guard import RunGuard
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         config = compose(
@@ -409,7 +409,7 @@ def test_every_parameter_takes_part_in_a_training_step_as_ddp_requires(scheme, p
     model.conditioning.set_variation(0.5)
     poses = torch.nn.functional.normalize(torch.randn(3, 12, 32, 4), dim=-1)
     predicted, kl = model(poses[:, :5], poses[:, 5:], p_tf=p_tf)
-    terms = model.losses(predicted, poses[:, 5:], kl)
+    terms = model.network.losses(predicted, poses[:, 5:], kl)
     (terms["rot"] + terms["skl"] + terms["kl"]).backward()
     unused = [name for name, p in model.named_parameters() if p.requires_grad and p.grad is None]
     assert not unused, f"{scheme}: no gradient for {unused}"

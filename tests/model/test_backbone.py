@@ -9,18 +9,18 @@ from omegaconf import OmegaConf
 
 from stochmotion import methods
 from stochmotion.geometry import quat_normalize
-from stochmotion.model import Backbone
+from stochmotion.network import MotionNetwork
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 SCHEMES = methods.schemes(conf=CONF)  # every conf/conditioning/*.yaml
 B, t, T, J, H = 3, 5, 7, 32, 16
 
 
-def make(name: str) -> Backbone:
+def make(name: str) -> MotionNetwork:
     """The scheme as conf/conditioning/<name>.yaml builds it, `report:` block included."""
     torch.manual_seed(0)
     config = cast(dict, OmegaConf.to_container(OmegaConf.load(CONF / "conditioning" / f"{name}.yaml")))
-    return Backbone(config, skeleton="h36m", n_predicted=T, hidden_size=H)
+    return MotionNetwork(config, skeleton="h36m", n_predicted=T, hidden_size=H)
 
 
 def poses(frames: int) -> torch.Tensor:

@@ -37,7 +37,7 @@ def make(name: str, compiled: bool, chunk: int = COMPILED_CHUNK) -> Backbone:
         compile=compiled,
         decode_chunk=chunk,
     )
-    torch.nn.init.normal_(model.pose_head.weight, std=0.1)  # not the zero residual: samples move
+    torch.nn.init.normal_(model.network.pose_head.weight, std=0.1)  # not the zero residual: samples move
     return model
 
 
@@ -55,8 +55,8 @@ def train(model: Backbone, data: list[dict], p_tf: float) -> tuple[list[float], 
     for step, batch in enumerate(data):
         model.conditioning.set_variation(model.curriculum(step))
         predicted, kl = model(batch["observed"], batch["future"], p_tf)
-        terms = model.losses(predicted, batch["future"], kl)
-        loss = model.reconstruction(terms) + model.kl_annealing(step) * terms["kl"]
+        terms = model.network.losses(predicted, batch["future"], kl)
+        loss = model.network.reconstruction(terms) + model.kl_annealing(step) * terms["kl"]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
@@ -81,7 +81,7 @@ def test_compiled_training_gives_eager_losses_with_the_same_draws(name):
     model.skeleton._offsets_cache.clear()  # as in a fresh process: the eager twin filled the shared skeleton's
     with torch._dynamo.config.patch(error_on_recompile=True):  # one size: every graph compiles once
         compiled_losses, compiled_rng = train(model, data, p_tf=0.5)
-    assert "decode_steps" in model.__dict__["_compiled"]  # the compiled graphs did run
+    assert "decode_steps" in model.network.__dict__["_compiled"]  # the compiled graphs did run
     assert torch.equal(compiled_rng, eager_rng)  # the same number of draws, in the same order
     assert relative(compiled_losses, eager_losses) < 1e-4
     assert compiled_losses[-1] != compiled_losses[0]  # the model did train
@@ -120,6 +120,6 @@ def test_the_chunk_length_changes_no_result():
 
 
 def test_compile_off_runs_the_plain_methods():
-    model = make("mixmatch", compiled=False)
-    assert model.fast("decode_steps") == model.decode_steps
-    assert "_compiled" not in model.__dict__
+    network = make("mixmatch", compiled=False).network
+    assert network.fast("decode_steps") == network.decode_steps
+    assert "_compiled" not in network.__dict__

@@ -8,7 +8,7 @@ from conftest import real_archive
 from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
 from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.geometry import quat_normalize
-from stochmotion.model import Backbone
+from stochmotion.network import MotionNetwork
 
 # Human3.6M (SPEC 3.1): joints that never rotate, and joints that rotate about x only.
 H36M_CONSTANT = (5, 10, 15, 20, 21, 22, 23, 28, 29, 30, 31)
@@ -52,9 +52,9 @@ def test_h36m_constants_from_the_manifest(tmp_path):
     assert constants.zero_components == tuple((j, c) for j in H36M_ONE_AXIS for c in (2, 3))
 
 
-def model_with(constants: ConstantRotations | None, hold: bool = True) -> Backbone:
+def model_with(constants: ConstantRotations | None, hold: bool = True) -> MotionNetwork:
     torch.manual_seed(0)
-    model = Backbone(
+    model = MotionNetwork(
         {"_target_": "stochmotion.mixmatch.MixAndMatch"},
         hidden_size=16,
         n_predicted=6,

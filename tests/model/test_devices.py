@@ -54,7 +54,7 @@ What cannot run on the device, and why:
   its `torch.bincount` also has a data-dependent size); `mode_labels` (numpy's nearest mode) and
   `multimodal_indices` / `multimodal_futures` (`nonzero` and `tolist`: sizes that depend on the
   data). Evaluation runs all of them on the host anyway (on the float32 arrays it saves,
-  `stochmotion.evaluation.protocol`; the training curves copy to the CPU first,
+  `stochmotion.evaluation.scoring`; the training curves copy to the CPU first,
   `stochmotion.evaluation.curves`). `test_metrics_read_on_the_host` pins the reads down, so a
   metric that loses them moves to the device list.
 """
@@ -429,19 +429,19 @@ def test_a_host_tensor_in_a_scheme_hook_is_named(name: str, monkeypatch: pytest.
 
 
 def _planted_item(monkeypatch: pytest.MonkeyPatch, model: Backbone) -> None:
-    losses = model.losses
+    losses = model.network.losses
 
     def planted_losses(predicted: Tensor, future: Tensor, kl: Tensor) -> dict[str, Tensor]:
         terms = losses(predicted, future, kl)
         print("rot", terms["rot"].item())  # a host synchronisation in every step
         return terms
 
-    monkeypatch.setattr(model, "losses", planted_losses)
+    monkeypatch.setattr(model.network, "losses", planted_losses)
 
 
 def _planted_cpu_positions(monkeypatch: pytest.MonkeyPatch, model: Backbone) -> None:
-    positions = model.positions
-    monkeypatch.setattr(model, "positions", lambda quaternions: positions(quaternions.cpu()))
+    positions = model.network.positions
+    monkeypatch.setattr(model.network, "positions", lambda quaternions: positions(quaternions.cpu()))
 
 
 def _planted_curriculum_read(monkeypatch: pytest.MonkeyPatch, model: Backbone) -> None:

@@ -12,11 +12,11 @@ from stochmotion.baselines.walker import PoseConditionedNoise
 from stochmotion.baselines.yan import Concatenation
 from stochmotion.conditioning import CapacityBlock
 from stochmotion.mixmatch import MixAndMatch
-from stochmotion.model import Backbone
+from stochmotion.network import MotionNetwork
 
 
-def backbone(target: str, hidden: int = 16, **options) -> Backbone:
-    return Backbone({"_target_": target, **options}, skeleton="synthetic", n_predicted=5, hidden_size=hidden)
+def backbone(target: str, hidden: int = 16, **options) -> MotionNetwork:
+    return MotionNetwork({"_target_": target, **options}, skeleton="synthetic", n_predicted=5, hidden_size=hidden)
 
 
 def test_barsoum_starts_from_hp_gan_s_perturbation_of_about_6e_4_per_unit_at_128_units():

@@ -22,7 +22,8 @@ from omegaconf import OmegaConf
 from stochmotion import methods
 from stochmotion.data.readers import DataFormatError
 from stochmotion.data.sources import DataSourceError
-from stochmotion.training.run import run_status, train
+from stochmotion.training.run import train
+from stochmotion.training.rundir import run_status
 
 SCHEMES = methods.schemes(conf=Path(__file__).resolve().parents[2] / "conf")  # conf/conditioning/*.yaml
 BAD_FILE = "S6/eating_2.txt"

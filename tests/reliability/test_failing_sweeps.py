@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from harness import TINY, read_json, run, tail
 
-from stochmotion.training.run import run_status
+from stochmotion.training.rundir import run_status
 
 JOBS = {"0_mixmatch": "finished", "1_mixmatch": "failed", "2_mixmatch": "finished"}
 

@@ -29,7 +29,8 @@ from omegaconf import OmegaConf
 from scripts import ScriptProcess
 
 from stochmotion.training.callbacks import AtomicCheckpointIO
-from stochmotion.training.run import run_status, train
+from stochmotion.training.run import train
+from stochmotion.training.rundir import run_status
 
 # Sleeps 50 ms before each batch so that the kills land mid-epoch; it changes no number,
 # and every run carries it so that all the configs are the same.

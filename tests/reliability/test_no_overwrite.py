@@ -21,7 +21,8 @@ from harness import (
     tree,
 )
 
-from stochmotion.training.run import RunExistsError, train
+from stochmotion.training.run import train
+from stochmotion.training.rundir import RunExistsError
 
 REPORT = "euler_error.md"
 EDITED = "# edited by hand, must survive\n"

@@ -14,7 +14,8 @@ from harness import STEPS_PER_EPOCH, compose_train, in_process, read_json
 from omegaconf import OmegaConf
 
 from stochmotion.training.callbacks import NonFiniteError
-from stochmotion.training.run import run_status, train
+from stochmotion.training.run import train
+from stochmotion.training.rundir import run_status
 
 # Each fault, the step it strikes at (epoch 1, after last.ckpt of epoch 0 exists) and the
 # start of the error it must cause.
@@ -31,7 +32,7 @@ FAULTS = {
     "NaNWeightsBeforeValidation": (
         2 * STEPS_PER_EPOCH,
         "val/rot is nan and val/skl is nan and val/kl is nan and "
-        "val/elbo is nan and the weights past_encoder.weight_ih_l0 are not finite at "
+        "val/elbo is nan and the weights network.past_encoder.weight_ih_l0 are not finite at "
         "global step 16 (epoch 1); training stopped before this validation's checkpoints",
     ),
 }

@@ -1,1 +1,2 @@
-"""Evaluation infrastructure: the test protocol of a run (`protocol`), metrics over training (`curves`)."""
+"""Evaluation infrastructure: the test protocol of a run (`protocol`, the entry; `predictors`, `conditions`,
+`scoring`, `learned`, its pieces) and metrics over training (`curves`)."""

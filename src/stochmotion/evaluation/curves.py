@@ -36,6 +36,7 @@ import logging
 import re
 import sys
 from pathlib import Path
+from typing import cast
 
 import lightning as L
 import torch
@@ -43,6 +44,12 @@ from lightning.pytorch.callbacks import Callback
 
 from stochmotion import metrics as M
 from stochmotion.data.datamodule import spread_indices
+from stochmotion.evaluation.predictors import load_model
+from stochmotion.evaluators.inputs import evaluator_input
+from stochmotion.evaluators.quality import QualityClassifierConfig, train_quality_classifier
+from stochmotion.model import Backbone
+from stochmotion.network import MotionNetwork
+from stochmotion.training.resume import load_run_config
 
 log = logging.getLogger(__name__)
 
@@ -75,26 +82,26 @@ def validation_conditions(datamodule, n_conditions: int) -> tuple[torch.Tensor, 
 
 
 @torch.no_grad()
-def curve_point(model, observed: torch.Tensor, steps: int, k: int, seed: int = 0) -> dict:
-    """Latent diversity and diversity of `model` (a Backbone) on `observed` (N, t, J, 4).
+def curve_point(network: MotionNetwork, observed: torch.Tensor, steps: int, k: int, seed: int = 0) -> dict:
+    """Latent diversity and diversity of `network` on `observed` (N, t, J, 4).
 
     The K futures are decoded from the very h_z the latent diversity is measured on.
     Training mode and the global random state are restored afterwards.
     """
-    device = next(model.parameters()).device
+    device = next(network.parameters()).device
     observed = observed.to(device)
     n = observed.shape[0]
-    was_training = model.training
+    was_training = network.training
     forked = [device.index or 0] if device.type == "cuda" else []
     with torch.random.fork_rng(devices=forked):
         torch.manual_seed(seed)
-        model.eval()
+        network.eval()
         try:
-            h_z = model.initial_states(observed, k)  # (N, K, L)
+            h_z = network.initial_states(observed, k)  # (N, K, L)
             last = observed[:, -1:].expand(n, k, *observed.shape[2:]).flatten(0, 1)  # (N K, J, 4)
-            poses, _ = model.decode(h_z.flatten(0, 1), last, steps)  # (N K, T, J, 4)
+            poses, _ = network.decode(h_z.flatten(0, 1), last, steps)  # (N K, T, J, 4)
         finally:
-            model.train(was_training)
+            network.train(was_training)
     latent = M.LatentDiversity()
     latent.update(h_z.double().cpu())
     summary = latent.compute()
@@ -110,17 +117,15 @@ def curve_point(model, observed: torch.Tensor, steps: int, k: int, seed: int = 0
 
 
 def checkpoint_quality(
-    model, observed: torch.Tensor, future: torch.Tensor, epochs: int, inputs, seed: int = 0
+    network: MotionNetwork, observed: torch.Tensor, future: torch.Tensor, epochs: int, inputs, seed: int = 0
 ) -> float:
     """Quality (SPEC 5) of one checkpoint: one generated future per condition against the true ones.
 
     `inputs`: the data's `EvaluatorInput`, through which the classifier reads both classes.
     """
-    from stochmotion.evaluators.quality import QualityClassifierConfig, train_quality_classifier
-
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        generated = model.sample(observed, 1, future.shape[1]).quaternions[:, 0].float()  # (N, T, J, 4)
+        generated = network.sample(observed, 1, future.shape[1]).quaternions[:, 0].float()  # (N, T, J, 4)
     config = QualityClassifierConfig(n_per_class=len(future), epochs=epochs)
     _, metadata = train_quality_classifier(
         future.float(), generated, seed=seed, config=config, progress=False, inputs=inputs
@@ -210,7 +215,7 @@ class TrainingCurves(Callback):
         rows = read_curves(self.path)
         if step in rows:  # e.g. the step of a resumption, already measured
             return
-        point = curve_point(pl_module, self._observed, self._steps, self.k, self.seed)
+        point = curve_point(cast(Backbone, pl_module).network, self._observed, self._steps, self.k, self.seed)
         checkpoint = self.path.parent / "checkpoints" / "periodic" / f"step{step:07d}.ckpt"
         rows[step] = {"step": step, "checkpoint": str(checkpoint) if step else "", "source": "callback", **point}
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -238,9 +243,6 @@ def curves_from_checkpoints(
     """
     from hydra.utils import instantiate
 
-    from stochmotion.evaluation.protocol import load_model
-    from stochmotion.training.run import load_run_config
-
     run_dir = Path(run_dir).resolve()
     checkpoints = sorted((run_dir / "checkpoints" / "periodic").glob("*.ckpt"), key=lambda p: checkpoint_step(p) or -1)
     if not checkpoints:
@@ -249,8 +251,6 @@ def curves_from_checkpoints(
     datamodule = instantiate(cfg.data, _convert_="all")
     observed, future = validation_conditions(datamodule, n_conditions)
     if quality:
-        from stochmotion.evaluators.inputs import evaluator_input
-
         quality_observed, quality_future = validation_conditions(datamodule, quality_n)
         inputs = evaluator_input(datamodule)
     path = run_dir / CURVES_FILE
@@ -265,11 +265,11 @@ def curves_from_checkpoints(
         todo_quality = quality and (overwrite or not row.get("quality"))
         if not (todo_point or todo_quality):
             continue
-        model = load_model(checkpoint)
+        network = load_model(checkpoint).network
         if todo_point:
-            row.update(curve_point(model, observed, future.shape[1], k, seed), source="checkpoint")
+            row.update(curve_point(network, observed, future.shape[1], k, seed), source="checkpoint")
         if todo_quality:
-            row["quality"] = checkpoint_quality(model, quality_observed, quality_future, quality_epochs, inputs, seed)
+            row["quality"] = checkpoint_quality(network, quality_observed, quality_future, quality_epochs, inputs, seed)
         row.update(step=step, checkpoint=str(checkpoint))
         rows[step] = row
         write_curves(path, rows)  # after every checkpoint, so an interruption keeps what was done

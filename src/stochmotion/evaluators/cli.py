@@ -23,6 +23,8 @@ import numpy as np
 import torch
 
 from stochmotion.data.datamodule import MotionDataModule
+from stochmotion.data.readers import DataFormatError
+from stochmotion.data.sources import DataSourceError
 from stochmotion.evaluators.action import LABEL_SOURCES, ActionClassifierConfig, load_or_train
 from stochmotion.evaluators.common import METADATA_FILE, random_indices
 from stochmotion.evaluators.inputs import evaluator_input
@@ -115,9 +117,6 @@ def action_main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     if args.threads:
         torch.set_num_threads(args.threads)
-
-    from stochmotion.data.readers import DataFormatError
-    from stochmotion.data.sources import DataSourceError
 
     overrides = {
         name: value
@@ -222,9 +221,6 @@ def quality_main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     if args.threads:
         torch.set_num_threads(args.threads)
-
-    from stochmotion.data.readers import DataFormatError
-    from stochmotion.data.sources import DataSourceError
 
     if args.real is None and args.dataset is None:
         parser.error("give --real (a file of real motions) or --dataset (draw them from a dataset), or both")

@@ -35,8 +35,13 @@ import torch
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
+from stochmotion.drivers.record import git_state, machine
+from stochmotion.evaluation.predictors import load_run, sample_in_chunks
+from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.evaluators.quality import QualityClassifierConfig, train_quality_classifier
 from stochmotion.evaluators.splits import fold_splits
+from stochmotion.evaluators.windows import evaluation_sequences, quality_split
+from stochmotion.files import shown, shown_in, write_text_atomically
 
 EPS = 1e-9
 EDGE_FRAMES = 10  # frames at each end of the horizon compared by `speed_decay`
@@ -296,11 +301,6 @@ def compare(real: dict[str, np.ndarray], generated: dict[str, np.ndarray], group
 
 
 def main(argv: list[str] | None = None) -> int:
-    from stochmotion.evaluation.protocol import load_run, sample_in_chunks
-    from stochmotion.evaluators.inputs import evaluator_input
-    from stochmotion.evaluators.windows import evaluation_sequences, quality_split
-    from stochmotion.files import shown, shown_in, write_text_atomically
-    from stochmotion.reports.reproduce import git_state, machine
 
     parser = argparse.ArgumentParser(prog=f"python -m {PROG}", description=__doc__)
     parser.add_argument("runs", nargs="+", type=Path, help="training runs (their checkpoints/last.ckpt)")

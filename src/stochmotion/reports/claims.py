@@ -240,8 +240,10 @@ def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]
 BLOCK = re.compile(r"(<!-- claims:(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /claims:(?P=dir) -->)", re.S)
 
 
-def readme_block(directory: Path) -> str:
-    """The README's lines for the claims of `directory`'s tables: a verdict list with its numbers."""
+def readme_block(directory: Path, shown: Path | None = None) -> str:
+    """The README's lines for the claims of `directory`'s tables: a verdict list with its numbers
+    (the paper's numbers and both methods' means are in claims.md), its links to `shown` (the
+    directory as the README names it; default `directory`)."""
     path = directory / "claims.csv"
     if not path.is_file():
         return f"No verdicts yet: `{path}` does not exist (`make tables`).\n"
@@ -255,8 +257,10 @@ def readme_block(directory: Path) -> str:
         if low:
             numbers += f", 95 % interval [{number(float(low))}, {number(float(high))}]"
         seeds = f"{row['n_better']} and {row['n_worse']} seeds"
-        lines.append(f"- {row['text']} ({where}): **{row['verdict']}**; {numbers}, {seeds}; paper: {row['paper']}.")
-    return "\n".join(lines) + f"\n\nEvery number, with both methods' means: [{path}]({path.parent / 'claims.md'}).\n"
+        lines.append(f"- {row['text']} ({where}): **{row['verdict']}**; {numbers}, {seeds}.")
+    target = (shown or directory) / "claims.md"
+    link = f"[{target}]({target})"
+    return "\n".join(lines) + f"\n\nEvery number, with both methods' means and the paper's: {link}.\n"
 
 
 def update_readme(readme: Path, root: Path) -> list[str]:
@@ -266,7 +270,7 @@ def update_readme(readme: Path, root: Path) -> list[str]:
 
     def replace(match: re.Match) -> str:
         done.append(match["dir"])
-        return match.group(1) + readme_block(root / match["dir"]) + match.group(4)
+        return match.group(1) + readme_block(root / match["dir"], Path(match["dir"])) + match.group(4)
 
     write_text_atomically(readme, BLOCK.sub(replace, text))
     return done

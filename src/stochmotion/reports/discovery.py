@@ -1,6 +1,6 @@
 """Finding results below a runs folder: training runs (evaluated or not), failed jobs, baselines.
 
-Used by the tables (`stochmotion.reports.tables`), the sweeps and the reproduction driver. A
+Used by the reports (`stochmotion.reports.cli`) and the drivers (`stochmotion.drivers`). A
 training run is a folder with a training config.yaml (or a failed job's failure.json); any
 other metrics.json is a standalone evaluation (a baseline). Hydra's records (.hydra/), an
 evaluation's logs and attempts the reproduction moved aside (`<dir>.attempt-<time>`) are not
@@ -18,18 +18,15 @@ from typing import cast
 from omegaconf import OmegaConf
 
 from stochmotion.files import shown
+from stochmotion.training.rundir import run_status
 
 
 def training_status(run_dir: Path) -> dict:
     """{"status": finished | failed | incomplete, "error": ...} of a training run directory.
 
-    `stochmotion.training.run.run_status`: failure.json and metrics.json decide (the newer wins
+    `stochmotion.training.rundir.run_status`: failure.json and metrics.json decide (the newer wins
     when both exist, e.g. a failed run resumed to the end).
     """
-    from stochmotion.training.run import (
-        run_status,  # Lightning and Hydra load only when runs are read
-    )
-
     return run_status(run_dir)
 
 

@@ -1,1 +1,3 @@
-"""Training infrastructure: one run (`run`), its callbacks and loggers, several processes (`distributed`)."""
+"""Training infrastructure: one run (`run`), what its directory holds (`rundir`), resuming it
+(`resume`), the checks before it starts (`guard`, `checks`), its callbacks and loggers, several
+processes (`distributed`)."""

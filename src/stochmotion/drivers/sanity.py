@@ -1,7 +1,7 @@
 """Sanity rows of the Quality metric on a dataset: real motion about 0.5, zero velocity far lower (SPEC 5).
 
-    python -m stochmotion.reports.sanity --data h36m --source ../shared/data/h3.6m.zip
-    python -m stochmotion.reports.sanity --data cmu --source ../shared/data/cmu_mocap.zip
+    python -m stochmotion.drivers.sanity --data h36m --source ../shared/data/h3.6m.zip
+    python -m stochmotion.drivers.sanity --data cmu --source ../shared/data/cmu_mocap.zip
 
 Runs `evaluate.py baseline=real_motion` and `baseline=zero_velocity` (Inception Score off, every
 other setting at the evaluation defaults: quality_n 2000) into RUNS/<data>/<baseline>/, where
@@ -24,25 +24,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from stochmotion.drivers.commands import baseline_command, python
+from stochmotion.drivers.record import git_state, machine
 from stochmotion.files import shown, shown_in, write_text_atomically
 from stochmotion.project import project_root
-from stochmotion.reports.reproduce import git_state, machine
 
 TOLERANCE = 0.05  # how far from 0.5 real motion's Quality may be
 
 
 def evaluate(baseline: str, data: str, out: Path, overrides: list[str]) -> tuple[list[str], dict, float]:
     """(command, metrics.json, wall seconds) of one `evaluate.py` run."""
-    command = [
-        sys.executable,
-        "evaluate.py",
-        f"baseline={baseline}",
-        f"data={data}",
-        "inception=false",
-        f"hydra.run.dir={out}",
-        "overwrite=true",
-        *overrides,
-    ]
+    command = baseline_command(baseline, data, out, None, ["inception=false", "overwrite=true", *overrides])
     started = time.perf_counter()
     done = subprocess.run(command, cwd=project_root(("evaluate.py",)), capture_output=True, text=True)
     if done.returncode != 0:
@@ -51,7 +43,7 @@ def evaluate(baseline: str, data: str, out: Path, overrides: list[str]) -> tuple
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.sanity", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m stochmotion.drivers.sanity", description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, choices=("h36m", "cmu", "synthetic"))
     parser.add_argument("--source", default=None, help="the release's zip, folder or URL (real data)")
     parser.add_argument("--runs", default="runs/quality_sanity", help="where the two evaluations go")
@@ -69,9 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     runs = Path(args.runs) / args.data
     record: dict = {
         "data": args.data,
-        "invocation": shown_in(
-            shlex.join([sys.executable, "-m", "stochmotion.reports.sanity", *(argv or sys.argv[1:])])
-        ),
+        "invocation": shown_in(shlex.join(python("-m", "stochmotion.drivers.sanity", *(argv or sys.argv[1:])))),
         "git": git_state(),
         "machine": machine(),
         "evaluations": {},

@@ -1,9 +1,9 @@
 """The sweeps of sweeps/ (Hydra multirun definitions) and the driver that turns one into tables.
 
-    python -m stochmotion.reports.sweeps table1 --scale cpu_small --jobs 2
-    python -m stochmotion.reports.sweeps table23 --scale paper --launcher slurm --seeds 0,1,2 \\
+    python -m stochmotion.drivers.sweeps table1 --scale cpu_small --jobs 2
+    python -m stochmotion.drivers.sweeps table23 --scale paper --launcher slurm --seeds 0,1,2 \\
         -- hydra.launcher.partition=gpu
-    python -m stochmotion.reports.sweeps fig56 --scale cpu_small --dry-run    # print the commands only
+    python -m stochmotion.drivers.sweeps fig56 --scale cpu_small --dry-run    # print the commands only
 
 A sweep file (`sweeps/<name>.yaml`) is a `# @package _global_` config that train.py loads as
 `+sweeps=<name>` once `hydra.searchpath` includes the repository root: its
@@ -32,13 +32,10 @@ tables mark its cells); the driver exits non-zero when any step failed.
 from __future__ import annotations
 
 import argparse
-import os
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
@@ -50,8 +47,17 @@ from stochmotion import (
     resolvers,  # noqa: F401  (the sweep files' `stochmotion_schemes` resolver)
     scales,
 )
+from stochmotion.drivers.commands import (
+    baseline_command,
+    curves_command,
+    evaluate_command,
+    multirun_command,
+    reports_command,
+)
+from stochmotion.drivers.steps import run, run_all, thread_env
 from stochmotion.project import project_root
-from stochmotion.scales import Scale, quoted
+from stochmotion.reports.discovery import training_run_dirs, training_status
+from stochmotion.scales import Scale
 
 
 @dataclass(frozen=True)
@@ -110,113 +116,16 @@ def load_sweep(name: str) -> Sweep:
     )
 
 
-# ------------------------------------------------------------------------------ commands
-
-
-def launcher_overrides(launcher: str, jobs: int) -> list[str]:
-    if launcher == "slurm":
-        return ["hydra/launcher=slurm"]
-    if launcher != "local":
-        raise ValueError(f"launcher={launcher!r}; expected local or slurm")
-    return ["hydra/launcher=local_parallel", f"hydra.launcher.n_jobs={jobs}"] if jobs > 1 else []
-
-
-def train_command(
-    sweep: Sweep,
-    scale: Scale,
-    seeds: str,
-    sweep_dir: Path,
-    launcher: str = "local",
-    jobs: int = 1,
-    overrides: Sequence[str] = (),
-) -> list[str]:
-    """The Hydra multirun of a sweep at a scale."""
-    extra = list(scale.train) + (list(scale.curves_train) if sweep.quality_curves else [])
-    return [
-        sys.executable,
-        "train.py",
-        "-m",
-        f"hydra.searchpath=[{quoted('file://' + str(project_root()))}]",
-        f"+sweeps={sweep.name}",
-        f"experiment={scale.experiment}",
-        f"seed={seeds}",
-        f"hydra.sweep.dir={quoted(sweep_dir)}",
-        *launcher_overrides(launcher, jobs),
-        *extra,
-        *overrides,
-    ]
-
-
-def evaluate_command(run_dir: Path, scale: Scale, overrides: Sequence[str] = ()) -> list[str]:
-    return [sys.executable, "evaluate.py", f"run_dir={quoted(run_dir)}", *scale.evaluate, *overrides]
-
-
-def baseline_command(
-    baseline: str, dataset: str, out_dir: Path, scale: Scale, overrides: Sequence[str] = ()
-) -> list[str]:
-    return [
-        sys.executable,
-        "evaluate.py",
-        f"baseline={baseline}",
-        f"data={dataset}",
-        f"hydra.run.dir={quoted(out_dir)}",
-        *scale.evaluate,
-        *overrides,
-    ]
-
-
-def curves_command(run_dirs: Sequence[Path], scale: Scale) -> list[str]:
-    return [sys.executable, "-m", "stochmotion.evaluation.curves", "--quality", *scale.curves, *map(str, run_dirs)]
-
-
-def reports_command(runs: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "stochmotion.reports", "--runs", str(runs), "--out", str(out), "--force"]
-
-
-def thread_env(jobs: int) -> dict[str, str]:
-    """The environment of parallel jobs: the cores shared out, unless the caller set threads."""
-    env = dict(os.environ)
-    if jobs > 1 and "OMP_NUM_THREADS" not in env:
-        env["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // jobs))
-    return env
-
-
-@dataclass
-class StepResult:
-    command: list[str]
-    returncode: int
-    wall_s: float
-    started: float
-
-
-def run(command: Sequence[str], env: dict | None = None, dry_run: bool = False) -> StepResult:
-    """Run one command from the repository root, printing it first."""
-    print("+ " + shlex.join(command), flush=True)
-    started = time.time()
-    if dry_run:
-        return StepResult(list(command), 0, 0.0, started)
-    returncode = subprocess.run(command, cwd=project_root(), env=env).returncode
-    return StepResult(list(command), returncode, time.time() - started, started)
-
-
-def run_all(commands: Sequence[Sequence[str]], jobs: int = 1, dry_run: bool = False) -> list[StepResult]:
-    """Independent commands, `jobs` at a time (each with its share of the cores)."""
-    env = thread_env(jobs)
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        return list(pool.map(lambda command: run(command, env, dry_run), commands))
+# ------------------------------------------------------------------------------ runs
 
 
 def run_state(run_dir: Path) -> str:
-    """finished | failed | incomplete, from stochmotion.training.run.run_status when it exists."""
-    from stochmotion.reports.discovery import training_status
-
+    """finished | failed | incomplete, from stochmotion.training.rundir.run_status when it exists."""
     return training_status(run_dir)["status"]
 
 
 def training_runs(folder: Path) -> list[Path]:
     """Training run directories (holding a training config.yaml or a failure.json) below `folder`."""
-    from stochmotion.reports.discovery import training_run_dirs
-
     return sorted(training_run_dirs(folder)) if folder.is_dir() else []
 
 
@@ -243,7 +152,9 @@ def drive(
         f"{','.join(sweep.methods)} x seed {seeds}; baselines: {','.join(sweep.baselines) or 'none'}",
         flush=True,
     )
-    results = [run(train_command(sweep, scale, seeds, sweep_dir, launcher, jobs, overrides), thread_env(jobs), dry_run)]
+    results = [
+        run(multirun_command(sweep, scale, seeds, sweep_dir, launcher, jobs, overrides), thread_env(jobs), dry_run)
+    ]
     if results[0].returncode != 0:
         print(
             f"warning: some training jobs failed (exit {results[0].returncode}); continuing with the others",
@@ -260,7 +171,7 @@ def drive(
     results += run_all(evaluations, jobs, dry_run)
     if sweep.quality_curves and (finished or dry_run):
         results.append(run(curves_command(finished or [sweep_dir / "RUN"], scale), dry_run=dry_run))
-    results.append(run(reports_command(runs, out), dry_run=dry_run))
+    results.append(run(reports_command([runs], out), dry_run=dry_run))
     failed = [r for r in results if r.returncode != 0]
     for result in failed:
         print(f"failed (exit {result.returncode}): {shlex.join(result.command)}", file=sys.stderr)
@@ -269,7 +180,7 @@ def drive(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m stochmotion.reports.sweeps",
+        prog="python -m stochmotion.drivers.sweeps",
         description=__doc__.split("\n\n")[0],
         epilog="Arguments after -- are passed to train.py (e.g. data.source=...).",
     )

@@ -2,8 +2,8 @@
 
     make reproduce-cpu                      # both datasets, about 70 minutes on 2 cores
     make reproduce-cpu DATASET=h36m         # one part; run DATASET=cmu later
-    python -m stochmotion.reports.reproduce --dataset h36m --methods mixmatch,none
-    python -m stochmotion.reports.reproduce --scale cpu_long --dataset h36m --methods yan,mixmatch --jobs 2
+    python -m stochmotion.drivers.reproduce --dataset h36m --methods mixmatch,none
+    python -m stochmotion.drivers.reproduce --scale cpu_long --dataset h36m --methods yan,mixmatch --jobs 2
 
 For each dataset the reproduction evaluates the baselines (zero velocity, and real motion as the
 Quality metric's reference row) and, for each method
@@ -31,10 +31,10 @@ recorded and the others go on; the exit status is non-zero if any failed. `--tra
 and stops (no baseline, evaluation, curve or report): the runs of a long plan can train while the
 evaluation is still being settled, and a later invocation without it evaluates and reports them.
 
-Record: `RUNS/reproduction_log.jsonl` gets a line per invocation and per step (command, exit
-status, wall time), across all invocations; from it `OUT/reproduction.json` and
-`OUT/REPRODUCTION.md` give the exact commands, the git commit, the machine and the wall
-times per dataset, method and step.
+Record (stochmotion.drivers.record): `RUNS/reproduction_log.jsonl` gets a line per invocation
+and per step (command, exit status, wall time), across all invocations; from it
+`OUT/reproduction.json` and `OUT/REPRODUCTION.md` give the exact commands, the git commit, the
+machine and the wall times per dataset, method and step.
 
 `--scale smoke` swaps the cpu_small settings for seconds-long ones (tests of this machinery).
 """
@@ -45,23 +45,32 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 import shlex
 import shutil
-import subprocess
 import sys
 import threading
 import time
 import uuid
-from collections import defaultdict
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from stochmotion import methods as registry
 from stochmotion import scales
-from stochmotion.files import shown, shown_in
-from stochmotion.project import project_root, versions
-from stochmotion.reports.sweeps import baseline_command, evaluate_command, run, thread_env
+from stochmotion.drivers.commands import (
+    baseline_command,
+    curves_command,
+    evaluate_command,
+    python,
+    reports_command,
+    resume_command,
+    train_command,
+)
+from stochmotion.drivers.record import LOG_FILE, git_state, machine, step_entry, write_record
+from stochmotion.drivers.steps import run, thread_env
+from stochmotion.evaluation.curves import CURVES_FILE, checkpoint_step, read_curves
+from stochmotion.reports.archive import archive
+from stochmotion.reports.cli import main as reports_main
+from stochmotion.reports.discovery import ATTEMPT, training_status
 from stochmotion.scales import Scale, quoted
 
 DATASETS = ("h36m", "cmu")
@@ -78,7 +87,6 @@ def baselines() -> tuple[str, ...]:
     return registry.baselines()
 
 
-LOG_FILE = "reproduction_log.jsonl"
 ARCHIVE = "runs"  # OUT/runs: the evaluated runs' small files, committed with the report
 
 
@@ -89,43 +97,6 @@ def run_dir(runs: Path, dataset: str, method: str, seed: int, setting: str | Non
 
 def baseline_dir(runs: Path, dataset: str, baseline: str = "zero_velocity") -> Path:
     return runs / dataset / baseline
-
-
-# ------------------------------------------------------------------------------ facts
-
-
-def git_state() -> dict:
-    """The commit of the working tree, and the files that differ from it (changed or not yet added)."""
-
-    def git(*args: str) -> str:
-        done = subprocess.run(["git", *args], cwd=project_root(()), capture_output=True, text=True)
-        return done.stdout if done.returncode == 0 else ""
-
-    # Porcelain lines are "XY path": the status columns may start with a space.
-    changed = [line[3:] for line in git("status", "--porcelain").splitlines() if line.strip()]
-    return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
-
-
-def machine() -> dict:
-    """CPU model, cores, memory and software versions of this machine."""
-    import torch
-
-    info = {
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "cpu_count": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-        "versions": versions(),
-    }
-    for path, key, field in (("/proc/cpuinfo", "cpu", "model name"), ("/proc/meminfo", "memory", "MemTotal")):
-        try:
-            line = next(x for x in Path(path).read_text().splitlines() if x.startswith(field))
-            info[key] = line.split(":", 1)[1].strip()
-        except (OSError, StopIteration):
-            info[key] = None
-    return info
 
 
 # ------------------------------------------------------------------------------ steps
@@ -172,16 +143,7 @@ class Reproduction:
 
     def step(self, kind: str, dataset: str, method: str, command: list[str], env: dict | None = None) -> bool:
         result = run(command, env, dry_run=self.dry_run)
-        self.log(
-            event="step",
-            step=kind,
-            dataset=dataset,
-            method=method,
-            command=shlex.join(command),
-            returncode=result.returncode,
-            wall_s=round(result.wall_s, 1),
-            started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(result.started)),
-        )
+        self.log(**step_entry(kind, dataset, method, command, result.returncode, result.wall_s, result.started))
         if result.returncode != 0:
             self.failures.append(f"{dataset}/{method}: {kind} exited {result.returncode}")
         return result.returncode == 0
@@ -213,29 +175,9 @@ class Reproduction:
         """The method's name in the record: `<setting>/<method>`, with `-seed<n>` for seeds other than 0."""
         return (f"{setting}/{method}" if setting else method) + (f"-seed{seed}" if seed else "")
 
-    def train_command(
-        self, dataset: str, method: str, directory: Path, setting: str | None = None, seed: int | None = None
-    ) -> list[str]:
-        curves = self.wants_curves(dataset, method)
-        return [
-            sys.executable,
-            "train.py",
-            f"experiment={setting or self.scale.experiment}",
-            f"data={dataset}",
-            f"conditioning={method}",
-            f"seed={self.seed if seed is None else seed}",
-            f"hydra.run.dir={quoted(directory)}",
-            *(["callbacks=[default,training_curves]", *self.scale.curves_train] if curves else []),
-            *self.scale.train,
-            *self.source_overrides(dataset),
-            *self.train_args,
-        ]
-
     def train(
         self, dataset: str, method: str, setting: str | None = None, env: dict | None = None, seed: int | None = None
     ) -> bool:
-        from stochmotion.reports.discovery import ATTEMPT, training_status
-
         seed = self.seed if seed is None else seed
         directory = self.run_dir(dataset, method, setting, seed)
         label = self.label(method, setting, seed)
@@ -244,13 +186,22 @@ class Reproduction:
             print(f"= {directory}: trained already")
             return True
         if status != "absent" and (directory / "checkpoints" / "last.ckpt").is_file():
-            command = [sys.executable, "train.py", f"resume={quoted(directory)}"]
-            return self.step("resume", dataset, label, command, env)
+            return self.step("resume", dataset, label, resume_command(directory), env)
         if status != "absent" and not self.dry_run:
             aside = directory.with_name(f"{directory.name}{ATTEMPT}{time.strftime('%Y%m%d-%H%M%S')}")
             shutil.move(directory, aside)
             print(f"= {directory}: {status} without a checkpoint, moved to {aside}")
-        return self.step("train", dataset, label, self.train_command(dataset, method, directory, setting, seed), env)
+        command = train_command(
+            setting or self.scale.experiment,
+            dataset,
+            method,
+            seed,
+            directory,
+            self.scale,
+            self.wants_curves(dataset, method),
+            [*self.source_overrides(dataset), *self.train_args],
+        )
+        return self.step("train", dataset, label, command, env)
 
     def evaluate(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
         seed = self.seed if seed is None else seed
@@ -263,8 +214,6 @@ class Reproduction:
         self.step("evaluate", dataset, label, evaluate_command(directory, self.scale, overrides))
 
     def quality_curves(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
-        from stochmotion.evaluation.curves import CURVES_FILE, checkpoint_step, read_curves
-
         seed = self.seed if seed is None else seed
         directory = self.run_dir(dataset, method, setting, seed)
         # A checkpoint without a step in its name has no row (the curves skip it).
@@ -275,15 +224,7 @@ class Reproduction:
         if steps and all(rows.get(s, {}).get("quality") for s in steps):
             print(f"= {directory}: quality curve measured already")
             return
-        command = [
-            sys.executable,
-            "-m",
-            "stochmotion.evaluation.curves",
-            "--quality",
-            *self.scale.curves,
-            str(directory),
-        ]
-        self.step("curves", dataset, self.label(method, setting, seed), command)
+        self.step("curves", dataset, self.label(method, setting, seed), curves_command([directory], self.scale))
 
     def after_training(self, dataset: str, method: str, setting: str | None, seed: int | None = None) -> None:
         self.evaluate(dataset, method, setting, seed)
@@ -312,145 +253,16 @@ class Reproduction:
         """The runs' small files archived into OUT/runs (`stochmotion.reports.archive`), then the
         tables from the archive and the runs together: runs archived by earlier invocations, on
         other machines, stand in the tables beside today's."""
-        from stochmotion.reports.archive import archive
-        from stochmotion.reports.tables import main as reports_main
-
         if not self.dry_run:
             archive(self.runs, self.out / ARCHIVE)
-        command = [
-            sys.executable,
-            "-m",
-            "stochmotion.reports",
-            "--runs",
-            str(self.out / ARCHIVE),
-            str(self.runs),
-            "--out",
-            str(self.out),
-            "--force",
-            *self.report_args,
-        ]  # its own folder, regenerated at every part
+        # its own folder, regenerated at every part
+        command = reports_command([self.out / ARCHIVE, self.runs], self.out, self.report_args)
         print("+ " + shlex.join(command), flush=True)
         if self.dry_run:
             return
         started = time.time()
-        returncode = reports_main(command[3:])
-        self.log(
-            event="step",
-            step="report",
-            dataset="",
-            method="",
-            command=shlex.join(command),
-            returncode=returncode,
-            wall_s=round(time.time() - started, 1),
-            started=time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
-        )
-
-
-# ------------------------------------------------------------------------------ record
-
-
-def read_log(runs: Path) -> list[dict]:
-    path = runs / LOG_FILE
-    if not path.is_file():
-        return []
-    entries = []
-    for line in path.read_text().splitlines():
-        try:
-            entries.append(json.loads(line))
-        except ValueError:
-            continue  # a line cut short by an interruption
-    return entries
-
-
-def summarise(entries: list[dict]) -> dict:
-    """Invocations, and wall times per dataset, method and step over all of them."""
-    invocations = {e["invocation"]: e for e in entries if e.get("event") == "start"}
-    ends = {e["invocation"]: e for e in entries if e.get("event") == "end"}
-    steps = [e for e in entries if e.get("event") == "step"]
-    per_method: dict = defaultdict(lambda: defaultdict(float))
-    per_dataset: dict = defaultdict(float)
-    for e in steps:
-        if e["dataset"]:
-            per_method[f"{e['dataset']}/{e['method']}"][e["step"]] += e["wall_s"]
-            per_dataset[e["dataset"]] += e["wall_s"]
-    total = sum(e["wall_s"] for e in steps)
-    return {
-        "invocations": [
-            {**invocations[i], "wall_s": ends.get(i, {}).get("wall_s"), "finished": i in ends} for i in invocations
-        ],
-        "steps": steps,
-        "wall_s": {
-            "total": round(total, 1),
-            "per_dataset": {k: round(v, 1) for k, v in per_dataset.items()},
-            "per_method": {k: {s: round(t, 1) for s, t in v.items()} for k, v in per_method.items()},
-        },
-        "failed_steps": [e for e in steps if e["returncode"] != 0],
-    }
-
-
-def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
-    """OUT/reproduction.json and OUT/REPRODUCTION.md from the log of every invocation."""
-    summary = summarise(read_log(runs))
-    out.mkdir(parents=True, exist_ok=True)
-    json_path, md_path = out / "reproduction.json", out / "REPRODUCTION.md"
-    json_path.write_text(json.dumps(summary, indent=1) + "\n")
-    minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731
-    wall = summary["wall_s"]
-    elapsed = sum(inv["wall_s"] for inv in summary["invocations"] if inv.get("wall_s") is not None)
-    lines = [
-        "# CPU-scale reproduction: how these files were made",
-        "",
-        "Commands ran from the repository root; paths below it are shown relative to it.",
-        "",
-        f"Runs: `{shown(runs, project_root(()))}`. The invocations took {minutes(elapsed)} min from start to "
-        f"end; the steps' wall times add up to {minutes(wall['total'])} min (steps of parallel jobs overlap).",
-        "",
-        "## Invocations",
-        "",
-    ]
-    for inv in summary["invocations"]:
-        git = inv.get("git", {})
-        dirty = f" with uncommitted changes to {', '.join(git['changed_files'])}" if git.get("dirty") else ""
-        took = f"{minutes(inv['wall_s'])} min" if inv.get("wall_s") is not None else "interrupted"
-        lines += [
-            f"- {inv['started']} ({took}): `{shown_in(inv['command'], project_root(()))}`",
-            f"  - git commit `{git.get('commit')}`{dirty}",
-        ]
-    machines = {json.dumps(inv.get("machine"), sort_keys=True) for inv in summary["invocations"]}
-    lines += ["", "## Machine", ""]
-    for described in sorted(machines):
-        facts = json.loads(described) or {}
-        packages = facts.pop("versions", None) or {}
-        lines.append("- " + ", ".join(f"{k}: {v}" for k, v in facts.items()))
-        lines.append("  - versions: " + (", ".join(f"{k} {v}" for k, v in packages.items()) or "not recorded"))
-    lines += [
-        "",
-        "## Wall times (minutes)",
-        "",
-        "| dataset / method | " + " | ".join(STEP_NAMES) + " | total |",
-        "|---" * (len(STEP_NAMES) + 2) + "|",
-    ]
-    for key, steps in sorted(wall["per_method"].items()):
-        cells = [minutes(steps[s]) if s in steps else "" for s in STEP_NAMES]
-        lines.append(f"| {key} | " + " | ".join(cells) + f" | {minutes(sum(steps.values()))} |")
-    for dataset, seconds in sorted(wall["per_dataset"].items()):
-        lines.append(f"| **{dataset}** |" + " |" * len(STEP_NAMES) + f" {minutes(seconds)} |")
-    lines += ["", "## Steps", "", "Every command, in order, with its exit status and wall time:", ""]
-    for e in summary["steps"]:
-        lines.append(
-            f"- {e['started']} `{shown_in(e['command'], project_root(()))}`: "
-            f"exit {e['returncode']}, {e['wall_s']:.0f} s"
-        )
-    if summary["failed_steps"]:
-        lines += ["", "## Failed steps", ""] + [
-            f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'], project_root(()))}`"
-            for e in summary["failed_steps"]
-        ]
-    md_path.write_text("\n".join(lines) + "\n")
-    return json_path, md_path
-
-
-STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
+        returncode = reports_main(command[3:])  # in this process: the arguments after `python -m stochmotion.reports`
+        self.log(**step_entry("report", "", "", command, returncode, time.time() - started, started))
 
 
 # ------------------------------------------------------------------------------ entry
@@ -458,7 +270,7 @@ STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m stochmotion.reports.reproduce", description=__doc__.split("\n\n")[0]
+        prog="python -m stochmotion.drivers.reproduce", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument(
         "--scale",
@@ -544,9 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         args.train_only,
     )
     started = time.time()
-    command = shlex.join(
-        [sys.executable, "-m", "stochmotion.reports.reproduce", *(sys.argv[1:] if argv is None else argv)]
-    )
+    command = shlex.join(python("-m", "stochmotion.drivers.reproduce", *(sys.argv[1:] if argv is None else argv)))
     reproduction.log(
         event="start",
         command=command,
