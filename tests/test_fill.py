@@ -16,7 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def checkout(tmp_path) -> Path:
     (tmp_path / "reports").mkdir()
     (tmp_path / "reports" / "x.json").write_text(
-        json.dumps({"a": {"b": 0.123456, "n": 1500, "ok": False, "list": [{"v": 2.5}]}, "name": "EPYC"})
+        json.dumps(
+            {"a": {"b": 0.123456, "n": 1500, "ok": False, "list": [{"v": 2.5}], "within 0.05": True}, "name": "EPYC"}
+        )
     )
     (tmp_path / "t.md").write_text(
         "speed {{reports/x.json#a.b}} at {{reports/x.json#a.n}} steps\n"
@@ -29,13 +31,15 @@ def checkout(tmp_path) -> Path:
 def test_placeholders_are_replaced_by_the_file_s_values(checkout):
     text = render(checkout / "t.md", checkout)
     assert text.splitlines()[1:] == ["speed 0.123 at 1500 steps", "2.5 12.3% on EPYC: **missed**"]
+    (checkout / "t.md").write_text("{{reports/x.json#a.within 0.05:verdict}}\n")  # a key holding a dot
+    assert render(checkout / "t.md", checkout).splitlines()[1] == "met"
     assert "t.md" in text.splitlines()[0] and "edit the template" in text.splitlines()[0]
 
 
 @pytest.mark.parametrize(
     "placeholder, expected",
     [
-        ("{{reports/x.json#a.c}}", r"t\.md:2: .*no 'a\.c' \(there: \['b', 'list', 'n', 'ok'\]\)"),
+        ("{{reports/x.json#a.c}}", r"t\.md:2: .*no 'a\.c' \(there: \['b', 'list', 'n', 'ok', 'within 0\.05'\]\)"),
         ("{{reports/y.json#a}}", r"t\.md:2: .*y\.json does not exist"),
         ("{{reports/x.json#a.list.3}}", r"t\.md:2: .*no 'a\.list\.3' \(there: a list of 1\)"),
         ("{{reports/x.json#name:.2f}}", r"t\.md:2: .*'EPYC' cannot be shown as '\.2f'"),

@@ -8,7 +8,7 @@ A template is Markdown with placeholders `{{FILE#KEY}}` or `{{FILE#KEY:FORMAT}}`
 - FILE is a JSON file relative to the checkout (reports/bench.json,
   reports/cpu_small/summary.json, ...), written by a command of the project;
 - KEY is a dotted path into it; a part that is an integer indexes a list
-  (`sections.0.commit`), any other part names a key (a key holding a dot is not reachable);
+  (`sections.0.commit`), other parts name keys (a key that holds dots is matched whole);
 - FORMAT is a Python format spec (`.3g`, `.1%`, `,d`), or `verdict` for a target check
   (true: "met", false: "**missed**"); without one a float is shown with 3 significant digits,
   an integer and text as they are.
@@ -35,6 +35,7 @@ from stochmotion.project import project_root
 # (template, document), relative to the checkout.
 TEMPLATES = (
     ("docs/templates/performance.md", "docs/performance.md"),
+    ("docs/templates/evaluators.md", "docs/evaluators.md"),
     ("docs/templates/cpu_small.md", "reports/cpu_small/FINDINGS.md"),
     ("docs/templates/quality_sanity.md", "reports/quality_sanity/FINDINGS.md"),
 )
@@ -50,22 +51,28 @@ class FillError(ValueError):
 
 
 def lookup(data: object, key: str) -> object:
-    """`data` at the dotted `key` (integers index lists); KeyError naming the first missing part."""
-    node = data
-    for i, part in enumerate(key.split(".")):
+    """`data` at the dotted `key`: integers index lists, and at a mapping the longest run of parts
+    that is one of its keys is taken (so a key holding dots is reached); KeyError naming the first
+    part that is missing."""
+    node, parts, i = data, key.split("."), 0
+    while i < len(parts):
+        part = parts[i]
         if isinstance(node, list) and part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
-            node = node[int(part)]
-        elif isinstance(node, dict) and part in node:
-            node = node[part]
-        else:
-            have = (
-                sorted(node)[:12]
-                if isinstance(node, dict)
-                else f"a list of {len(node)}"
-                if isinstance(node, list)
-                else repr(node)
-            )
-            raise KeyError(f"no {'.'.join(key.split('.')[: i + 1])!r} (there: {have})")
+            node, i = node[int(part)], i + 1
+            continue
+        if isinstance(node, dict):
+            found = next((j for j in range(len(parts), i, -1) if ".".join(parts[i:j]) in node), None)
+            if found is not None:
+                node, i = node[".".join(parts[i:found])], found
+                continue
+        have = (
+            sorted(node)[:12]
+            if isinstance(node, dict)
+            else f"a list of {len(node)}"
+            if isinstance(node, list)
+            else repr(node)
+        )
+        raise KeyError(f"no {'.'.join(parts[: i + 1])!r} (there: {have})")
     return node
 
 
