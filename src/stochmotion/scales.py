@@ -237,6 +237,12 @@ def _read(path: Path) -> dict:
     return content
 
 
+# Not hydra.compose("train", overrides=[f"experiment={name}"]), though it gives the same blocks
+# (tests/test_scales.py checks every experiment against it): evaluate.py reads a scale inside its
+# own @hydra.main app, where GlobalHydra is initialised and initialize_config_dir refuses to start;
+# Hydra needs train.yaml and every group an experiment overrides, where a conf folder here needs
+# only experiment/ and evaluate.yaml; and a `defaults:` loop is a RecursionError there, not a
+# message naming the file.
 def _compose(name: str, conf: Path, within: tuple[str, ...]) -> DictConfig:
     """An experiment merged over the experiments its `defaults:` names (in order, `_self_` last unless placed)."""
     path = _path(name, conf)

@@ -38,11 +38,8 @@ Design choices that the evaluation relies on:
   elevation, crouch, turn) follow a smoothstep of 15-25 frames that starts with zero value and
   zero slope at the last observed frame, so the first predicted frame moves as much as a
   walking frame does.
-- Joint rotations follow the row-vector forward kinematics of SPEC 2.3 (child position =
-  offset . R_parent_world + parent position, child world rotation = R_local . R_parent_world):
-  an exponential map r there acts as the ordinary (column-vector) rotation by -r, so each
-  local rotation is built as an ordinary rotation and stored negated. In the rest pose the
-  legs point down, the arms hang at the sides, the person faces +z with the left side at +x.
+- Joint rotations follow the row-vector forward kinematics of SPEC 2.3; `synthetic_render`
+  holds the gait, the mode controls and the kinematics that turn them into release rows.
 - Noise: i.i.d. Gaussian of ``noise_std`` radians on the 51 used rotation columns and of
   ``noise_std * 100`` mm on the three translation increments (1 mm at the default).
 - Because the true future distribution is known, ``nearest_mode`` labels any future by its
@@ -60,11 +57,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from stochmotion.data.synthetic_render import FPS, N_COLUMNS, N_JOINTS, ramp_table, render
 from stochmotion.skeleton import H36M_SKELETON
-
-FPS = 25
-N_JOINTS = 32
-N_COLUMNS = 3 + 3 * N_JOINTS  # 99, the Human3.6M release row
 
 
 @dataclass(frozen=True)
@@ -96,35 +90,10 @@ PARAM_NAMES = (
 _PARAM_LOW = np.array([0.0, 0.8, 0.85, 2.6, 0.85, np.deg2rad(75.0)])
 _PARAM_HIGH = np.array([2 * np.pi, 1.0, 1.15, 2.95, 1.0, np.deg2rad(105.0)])
 
-# Smoothstep lengths (frames) of each mode's controls; a missing control stays off.
-# "stop" fades the gait amplitude from 1 to 0.
-_CONTROLS = ("stop", "left_raise", "right_raise", "crouch", "turn")
-_MODE_RAMPS = {
-    "keep_walking": {},
-    "left_arm_up": {"stop": 15, "left_raise": 20},
-    "right_arm_up": {"stop": 15, "right_raise": 20},
-    "crouch": {"stop": 15, "crouch": 20},
-    "turn": {"stop": 25, "turn": 20},
-}
-_RAMP_TABLE = np.array([[_MODE_RAMPS[m.name].get(c, 0) for c in _CONTROLS] for m in MODES], dtype=np.float64)  # (M, C)
+# Smoothstep lengths of each mode's controls, (M, C), in the order of MODES.
+_RAMP_TABLE = ramp_table([m.name for m in MODES])
 
-# Walking and pose constants (radians unless stated); one stride phase drives every swing.
-_HIP_SWING, _HIP_OFFSET = 0.30, 0.10  # thigh flexion amplitude and mean while walking
-_KNEE_REST, _KNEE_WALK, _KNEE_SWING = 0.05, 0.10, 0.85  # knee flexion at rest, mean, swing peak
-_KNEE_PEAK_PHASE = 0.2  # phase of peak knee flexion: mid swing, thigh flexing forward
-_ARM_SWING = 0.30  # upper-arm flexion amplitude, opposite to the same-side thigh
-_ARM_HANG = 0.12  # elevation of a hanging arm away from the trunk
-_ELBOW_REST, _ELBOW_SWING = 0.25, 0.20
-_CLAVICLE = np.pi / 2 + 0.15  # clavicle angle from the spine's up axis (slightly below horizontal)
-_CLAVICLE_SHRUG = 0.25  # clavicle lift when the arm is overhead
-_PELVIS_YAW = 0.07  # pelvis yaw amplitude; the thorax counter-rotates
-_THORAX_TWIST = 1.6  # spine twist in units of pelvis yaw (so the thorax yaws opposite)
-_TRUNK_LEAN, _CROUCH_LEAN, _CROUCH_HEAD = 0.05, 0.55, 0.35
-_CROUCH_HIP, _CROUCH_KNEE, _CROUCH_ARMS = 1.30, 2.20, 1.25
-_STRIDE_LENGTH_MM = 1300.0
-_SWAY_MM = 20.0  # lateral sway of the pelvis, once per stride
 _TRANSLATION_NOISE_MM = 100.0  # translation noise (mm) per unit of noise_std
-_THIGH_MM, _SHIN_MM = (1000.0 * H36M_SKELETON.bone_lengths()[2:4]).tolist()  # SPEC 2.1 joints 2, 3
 
 # Columns the release uses: translation, then per joint the axes that are not always zero.
 _X_ONLY_JOINTS = (2, 4, 7, 9, 18, 26)  # knees, toes, elbows
@@ -138,132 +107,7 @@ USED_COLUMNS = np.flatnonzero(_used)  # (54,) columns that carry motion (and noi
 del _used, _j
 
 
-def _col(joint: int, axis: int) -> int:
-    """Release column of one exp-map component of a joint (axis 0, 1, 2 = x, y, z)."""
-    return 3 + 3 * joint + axis
-
-
-# --- small rotation helpers (components first: quaternions (4, ...) as w, x, y, z) ------------
-# Ordinary column-vector rotations; components-first keeps every array contiguous.
-# NumPy float64, not geometry.py's torch: the generated data must not change with torch's kernels.
-
-
-def _axis_quat(axis: int, angle: np.ndarray) -> np.ndarray:
-    """Quaternion of an ordinary rotation by `angle` about coordinate axis 0/1/2. (...) -> (4, ...)"""
-    q = np.zeros((4,) + angle.shape)
-    q[0] = np.cos(angle / 2)
-    q[1 + axis] = np.sin(angle / 2)
-    return q
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product, so that rotation(a * b) = rotation(a) @ rotation(b). (4, ...) -> (4, ...)"""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
-
-
-def _release_expmap(q: np.ndarray) -> np.ndarray:
-    """Release exp map of an ordinary rotation: minus its axis-angle (SPEC 2.3 row vectors). (4, ...) -> (3, ...)"""
-    q = np.where(q[0] < 0, -q, q)  # angle in [0, pi]
-    w, v = q[0], q[1:]
-    norm = np.sqrt((v * v).sum(0))
-    safe = np.maximum(norm, 1e-12)
-    scale = np.where(norm > 1e-12, 2.0 * np.arctan2(norm, w) / safe, 2.0 / w)
-    return -scale * v
-
-
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    """0 before 0, 1 after 1, C1 in between."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
 # --- the generator ---------------------------------------------------------------------------
-
-
-def _render(params: np.ndarray, modes: np.ndarray | None, start: int, out: np.ndarray, n_observed: int) -> None:
-    """Write the noise-free release rows of frames start .. start + F - 1 into `out`.
-
-    params (N, P), modes (N,) int or None for the plain walk, out (N, 99, F) channels first,
-    zero where the release never moves. Frame n_observed - 1 is the last observed one; the
-    mode controls start there. One extra frame before `start` is evaluated so that the first
-    translation increment is a true difference.
-    """
-    n, n_frames = params.shape[0], out.shape[-1]
-    assert out.shape == (n, N_COLUMNS, n_frames), out.shape
-    phase0, freq, amp, arm_raise, crouch_depth, turn_angle = (params[:, i : i + 1] for i in range(6))
-    t = np.arange(start - 1, start + n_frames, dtype=np.float64)  # (F + 1,)
-    phi = phase0 + 2 * np.pi * freq * t / FPS  # (N, F + 1)
-
-    def put(column: int, value: np.ndarray) -> None:
-        out[:, column] = value[..., 1:]  # drop the extra leading frame
-
-    if modes is None:
-        w = np.zeros((len(_CONTROLS), n, t.size))
-    else:
-        ramps = _RAMP_TABLE[modes]  # (N, C)
-        k = t - (n_observed - 1)  # frames since the last observed one
-        active = ramps > 0
-        x = k[None, None, :] / np.where(active, ramps, 1.0)[..., None]
-        w = np.moveaxis(np.where(active[..., None], _smoothstep(x), 0.0), 1, 0)  # (C, N, F + 1)
-    stop, left_raise, right_raise, crouch, turn = w
-    gait = amp * (1.0 - stop)  # (N, F + 1) swing amplitude
-    sin_phi = np.sin(phi)
-
-    # Legs (sagittal, x-only): thigh flexion h, knee flexion kappa, feet kept flat.
-    # An ordinary Rx(-h) swings the thigh forward (+z); Rx(+kappa) folds the shin back.
-    extents = []
-    for hip_joint, knee_joint, foot_joint, sign in ((6, 7, 8, 1.0), (1, 2, 3, -1.0)):
-        bump = ((1.0 + np.cos(phi + (0.0 if sign > 0 else np.pi) - _KNEE_PEAK_PHASE)) / 2.0) ** 3
-        hip = gait * (_HIP_OFFSET + _HIP_SWING * sign * sin_phi) + crouch * (_CROUCH_HIP * crouch_depth)
-        knee = (
-            _KNEE_REST + gait * (_KNEE_WALK + _KNEE_SWING * bump) + crouch * (_CROUCH_KNEE * crouch_depth - _KNEE_REST)
-        )
-        put(_col(hip_joint, 0), hip)
-        put(_col(knee_joint, 0), -knee)
-        put(_col(foot_joint, 0), knee - hip)
-        extents.append(_THIGH_MM * np.cos(hip) + _SHIN_MM * np.cos(hip - knee))
-
-    # Root translation increments: height follows the stance (longer) leg, forward speed the gait.
-    out[:, 0] = np.diff(_SWAY_MM * gait * sin_phi, axis=1)
-    out[:, 1] = np.diff(np.maximum(*extents), axis=1)
-    put(2, _STRIDE_LENGTH_MM / FPS * freq * gait)  # mm per frame
-    # Root rotation: the turn about the vertical plus the pelvis yaw of walking (pure y).
-    put(_col(0, 1), _PELVIS_YAW * gait * sin_phi - turn * turn_angle)
-
-    # Spine twists against the pelvis and leans forward in the crouch; the neck lifts the head.
-    spine = _quat_mul(
-        _axis_quat(1, _THORAX_TWIST * _PELVIS_YAW * gait * sin_phi),
-        _axis_quat(0, _TRUNK_LEAN + crouch * _CROUCH_LEAN),
-    )
-    for axis, value in enumerate(_release_expmap(spine)):
-        put(_col(11, axis), value)
-    put(_col(13, 0), crouch * _CROUCH_HEAD)
-
-    # Arms: clavicle about z, then the upper arm placed in the thorax frame as
-    # Rx(-flexion) Rz(abduction), undoing the clavicle first; elbows fold forward about x.
-    for shoulder, arm, elbow, sign, raise_w in (
-        (16, 17, 18, 1.0, left_raise),
-        (24, 25, 26, -1.0, right_raise),
-    ):
-        clavicle = -sign * (_CLAVICLE - _CLAVICLE_SHRUG * raise_w)  # (N, F + 1)
-        elevation = _ARM_HANG + raise_w * (arm_raise - _ARM_HANG)
-        abduction = -sign * (np.pi - elevation)
-        flexion = crouch * _CROUCH_ARMS - sign * _ARM_SWING * gait * sin_phi
-        upper = _quat_mul(_quat_mul(_axis_quat(2, -clavicle), _axis_quat(0, -flexion)), _axis_quat(2, abduction))
-        put(_col(shoulder, 2), -clavicle)
-        for axis, value in enumerate(_release_expmap(upper)):
-            put(_col(arm, axis), value)
-        bend = _ELBOW_REST + _ELBOW_SWING * gait * (1.0 + sign * sin_phi) / 2.0 - 0.15 * raise_w + 0.1 * crouch
-        put(_col(elbow, 0), -bend)
 
 
 def _column_runs(columns: np.ndarray) -> list[tuple[int, int, int]]:
@@ -310,9 +154,9 @@ class SyntheticMotion:
         params = self.params[np.atleast_1d(np.asarray(i))]  # (n, P)
         n_modes = len(MODES)
         rows: np.ndarray = np.zeros((len(params) * n_modes, N_COLUMNS, self.n_predicted))
-        _render(
+        render(
             np.repeat(params, n_modes, axis=0),
-            np.tile(np.arange(n_modes), len(params)),
+            np.tile(_RAMP_TABLE, (len(params), 1)),
             self.n_observed,
             rows,
             self.n_observed,
@@ -379,8 +223,8 @@ def generate(
         b = min(a + _CHUNK, n_sequences)
         channels = np.zeros((b - a, N_COLUMNS, n_frames))
         observed, future = channels[..., :n_observed], channels[..., n_observed:]
-        _render(params[a:b], None, 0, observed, n_observed)
-        _render(params[a:b], modes[a:b], n_observed, future, n_observed)
+        render(params[a:b], None, 0, observed, n_observed)
+        render(params[a:b], _RAMP_TABLE[modes[a:b]], n_observed, future, n_observed)
         for rng, part in ((observed_rng, observed), (future_rng, future)) if noise_std > 0 else ():
             noise = rng.standard_normal((b - a, USED_COLUMNS.size, part.shape[-1]))
             noise *= scale

@@ -236,12 +236,14 @@ class Reproduction:
             self.baseline(dataset, baseline)
         # Seed-major: the first seed of every method finishes before the next seed starts.
         runs = [(setting, method, seed) for seed in self.seeds for setting in self.settings() for method in methods]
-        if self.jobs == 1:
+        if self.jobs == 1:  # each run evaluated as soon as it is trained, so a stopped invocation keeps it
             for setting, method, seed in runs:
                 if (self.train(dataset, method, setting, seed=seed) or self.dry_run) and not self.train_only:
                     self.after_training(dataset, method, setting, seed)
             return
-        env = thread_env(self.jobs)  # N trainings at a time, each with its share of the cores
+        # N trainings at a time, each with its share of the cores; the evaluations after all of them,
+        # one at a time with every core (an evaluation beside N trainings would slow them all).
+        env = thread_env(self.jobs)
         with ThreadPoolExecutor(max_workers=self.jobs) as pool:
             trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env, run[2]), runs))
         for (setting, method, seed), done in zip(runs, trained):
