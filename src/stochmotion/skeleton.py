@@ -406,11 +406,12 @@ Raw offsets x 70 are read as millimetres, then converted to metres (x 0.07 in
 all); the root-position columns of the release are scaled the same way.
 """
 
-_SKELETONS = {"h36m": H36M_SKELETON, "cmu": CMU_SKELETON, "synthetic": H36M_SKELETON}
+_SKELETONS = {"h36m": H36M_SKELETON, "cmu": CMU_SKELETON, "synthetic": H36M_SKELETON, "h36m_positions": H36M_SKELETON}
 
 
 def skeleton_for(name: str) -> Skeleton:
-    """The skeleton of a dataset: "h36m", "cmu" or "synthetic" (on H36M's, SPEC 2.5)."""
+    """The skeleton of a dataset: "h36m", "cmu", "synthetic" (on H36M's, SPEC 2.5) or
+    "h36m_positions" (the position protocol's Human3.6M, SPEC 4.4)."""
     try:
         return _SKELETONS[name.lower()]
     except KeyError:

@@ -18,6 +18,7 @@ from stochmotion.data.prepare import (
     load_release,
 )
 from stochmotion.data.readers import DataFormatError
+from stochmotion.data.releases import CMU, H36M
 
 
 def load_quietly(*args, **kwargs):
@@ -184,3 +185,15 @@ def test_cmu_layout(tmp_path):
     assert sorted(release.infos) == sorted(path[len("cmu_mocap/") : -4] for path in files)
     assert release.frames("test/walking/walking_1").shape == (150, 117)
     assert len(release.manifest["missing_files"]) == 48 - len(files)
+
+
+def test_the_default_settings_keep_the_cache_keys_of_the_first_version():
+    # Keys computed before the position protocol's settings existed: caches already prepared stay valid.
+    fingerprint = "0" * 64
+    assert prepare_module._cache_key(H36M, fingerprint, PrepareSettings()) == "867a3c05227861f4"
+    assert prepare_module._cache_key(CMU, fingerprint, PrepareSettings()) == "49ac2a5d74661ab1"
+    assert prepare_module._cache_key(H36M, fingerprint, PrepareSettings(constant_threshold=1e-3)) == "302f88463e4b0a3f"
+    protocol = PrepareSettings(downsample=1, train_subjects=(1, 5, 6, 7, 8), test_subjects=(9, 11))
+    assert prepare_module._cache_key(H36M, fingerprint, protocol) != prepare_module._cache_key(
+        H36M, fingerprint, PrepareSettings(downsample=1)
+    )

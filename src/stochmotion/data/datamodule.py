@@ -1,7 +1,8 @@
 """One LightningDataModule for Human3.6M, CMU Mocap and the synthetic default (SPEC 2, 3.1).
 
 Every dataset is reduced to the same thing: lists of sequences of per-joint unit
-quaternions (F, J, 4), sign-continuous along time, at 25 Hz. Training draws
+quaternions (F, J, 4), sign-continuous along time, at 25 Hz (``downsample``; the
+position protocol, ``h36m_positions``, at the release's 50 Hz). Training draws
 random windows of ``n_observed + n_predicted`` frames (fresh every epoch);
 validation uses a fixed, evenly spread set of windows.
 
@@ -11,6 +12,12 @@ real releases the validation windows come either from whole subjects
 ``val_fraction`` of every training sequence, which never overlaps the frames
 training windows are drawn from. The test subject (S5) and the CMU test files
 are never used by this module's training or validation loaders.
+
+Position protocol (SPEC 4.4, `stochmotion.data.positions`). ``h36m_positions``
+reads the Human3.6M release with the protocol's splits and preparation
+(``downsample``, ``train_subjects``, ``test_subjects``, ``excluded_sequences``,
+``duplicates``: `PrepareSettings`; conf/data/h36m_positions.yaml), and its test
+windows come from `test_windows()` and `test_dataloader()`.
 
 Odd-frame augmentation (``odd_frame_augmentation``) adds the odd-frame copy of
 every training sequence (frames 1, 3, 5, ... of the 50 Hz release).
@@ -34,7 +41,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
-from stochmotion.data import synthetic
+from stochmotion.data import positions, synthetic
 from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings, load_release
 from stochmotion.data.synthetic import SyntheticMotion
@@ -44,7 +51,9 @@ from stochmotion.skeleton import Skeleton, skeleton_for
 
 log = logging.getLogger(__name__)
 
-DATASETS = ("synthetic", "h36m", "cmu")
+DATASETS = ("synthetic", "h36m", "cmu", positions.DATASET)
+# The release each real dataset reads.
+RELEASE_OF = {"h36m": "h36m", "cmu": "cmu", positions.DATASET: positions.RELEASE}
 
 
 def release_rows_to_quat(frames: np.ndarray) -> torch.Tensor:
@@ -158,6 +167,11 @@ class MotionDataModule(L.LightningDataModule):
         seed: int = 0,
         sha256: str | None = None,
         synthetic: dict | None = None,
+        downsample: int = 2,
+        train_subjects: list[int] | None = None,
+        test_subjects: list[int] | None = None,
+        excluded_sequences: list[str] | None = None,
+        duplicates: str = "drop_train",
     ):
         super().__init__()
         if dataset not in DATASETS:
@@ -165,15 +179,34 @@ class MotionDataModule(L.LightningDataModule):
         if dataset != "synthetic" and not source:
             raise ValueError(
                 f"data.source is not set for {dataset}: give the release's zip, its unpacked folder or a URL, "
-                f"e.g. data.source=/path/to/{'h3.6m.zip' if dataset == 'h36m' else 'cmu_mocap.zip'}"
+                f"e.g. data.source=/path/to/{'cmu_mocap.zip' if dataset == 'cmu' else 'h3.6m.zip'}"
             )
-        if val_subjects and dataset != "h36m":
+        if val_subjects and RELEASE_OF.get(dataset) != "h36m":
             raise ValueError("data.val_subjects applies to Human3.6M only; use data.val_fraction")
         if not 0.0 < val_fraction < 1.0:
             raise ValueError(f"data.val_fraction={val_fraction}; expected a fraction strictly between 0 and 1")
         # Plain containers (Hydra may pass DictConfig / ListConfig), so checkpoints load weights-only.
         synthetic = dict(synthetic or {})
         val_subjects = [int(subject) for subject in (val_subjects or [])]
+        train_subjects = None if train_subjects is None else [int(subject) for subject in train_subjects]
+        test_subjects = None if test_subjects is None else [int(subject) for subject in test_subjects]
+        excluded_sequences = [str(key) for key in (excluded_sequences or [])]
+        self.settings = PrepareSettings(
+            downsample=downsample,
+            train_subjects=None if train_subjects is None else tuple(train_subjects),
+            test_subjects=None if test_subjects is None else tuple(test_subjects),
+            excluded_sequences=tuple(excluded_sequences),
+            duplicates=duplicates,
+        )
+        if dataset == "synthetic" and self.settings != PrepareSettings():
+            raise ValueError(
+                "data.downsample, train_subjects, test_subjects, excluded_sequences and duplicates "
+                "apply to the real releases, not to the synthetic data"
+            )
+        if odd_frame_augmentation and downsample != 2:
+            raise ValueError(
+                f"data.odd_frame_augmentation adds the odd frames of a 2x downsampling; data.downsample={downsample}"
+            )
         self.save_hyperparameters(logger=False)
         self.dataset, self.source, self.sha256 = dataset, source, sha256
         self.cache_dir = cache_dir or default_cache_dir()  # `stochmotion.project`
@@ -196,12 +229,14 @@ class MotionDataModule(L.LightningDataModule):
     def prepare_data(self) -> None:
         if self.dataset != "synthetic":
             assert self.source is not None, "a release's source is checked in __init__"
-            load_release(self.dataset, self.source, self.cache_dir, sha256=self.sha256)
+            load_release(RELEASE_OF[self.dataset], self.source, self.cache_dir, self.settings, sha256=self.sha256)
 
     def load_release(self) -> PreparedRelease:
         if self.release is None:
             assert self.source is not None, "a release's source is checked in __init__"
-            self.release = load_release(self.dataset, self.source, self.cache_dir, sha256=self.sha256)
+            self.release = load_release(
+                RELEASE_OF[self.dataset], self.source, self.cache_dir, self.settings, sha256=self.sha256
+            )
         return self.release
 
     def setup(self, stage: str | None = None) -> None:
@@ -297,6 +332,22 @@ class MotionDataModule(L.LightningDataModule):
         rank, ranks = self.rank_and_world()
         indices = indices[rank::ranks]
         return self._loader(torch.utils.data.Subset(self.val_set, indices))
+
+    def test_windows(self) -> list[positions.PositionWindow]:
+        """The position protocol's test windows (SPEC 4.4), every 25 frames of S9 and S11 at 50 Hz."""
+        if self.dataset != positions.DATASET:
+            raise ValueError(
+                f"data.dataset={self.dataset}: its test windows are the standard ones (stochmotion.data.protocols); "
+                f"per-window test batches are the position protocol's ({positions.DATASET})"
+            )
+        return positions.protocol_windows(self.load_release())
+
+    def test_dataloader(self) -> DataLoader:
+        """Batches of `test_windows()` in order: observed (B, t, J, 4), future (B, 100, J, 4), action, window."""
+        windows, release = self.test_windows(), self.load_release()
+        quat = {key: release_rows_to_quat(release.frames(key)) for key in dict.fromkeys(w.key for w in windows)}
+        test_set = positions.PositionTestSet(quat, windows, self.n_observed, release.actions)
+        return self._loader(test_set)
 
     def _loader(self, dataset: Dataset, **kwargs) -> DataLoader:
         return DataLoader(

@@ -64,11 +64,12 @@ class Window:
 
 
 def h36m_windows(release: PreparedRelease, subject: str = "S5") -> dict[str, list[Window]]:
-    """SPEC 4.1 windows per action, for every action whose two subactions are present."""
+    """SPEC 4.1 windows per action, for every action whose two subactions are present as test
+    sequences (on a release prepared with another split, e.g. the position protocol's, S5 trains)."""
     windows = {}
     for action in release.actions:
         keys = [f"{subject}/{action}_{sub}" for sub in (1, 2)]
-        if not all(key in release.infos for key in keys):
+        if not all(key in release.infos and release.infos[key].split == "test" for key in keys):
             continue
         lengths = [len(release.frames(key)) for key in keys]
         rng = np.random.RandomState(PROTOCOL_SEED)
