@@ -74,9 +74,15 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     assert claims.main(["--readme", str(readme)]) == 0
     text = readme.read_text()
     assert "old text" not in text and text.startswith("intro\n<!-- claims:out -->\n") and text.endswith("rest\n")
-    line = next(line for line in text.splitlines() if "more diverse than Yan" in line and "h36m" in line)
-    assert "**supported**" in line and "difference 1.9" in line and f"[{low:.3g}, {high:.3g}]" in line
-    assert "3 and 3 seeds" in line and "paper:" not in line  # the paper's numbers are in claims.md
+    header = next(line for line in text.splitlines() if line.startswith("| claim |"))
+    assert header.split(" | ")[2:] == ["Human3.6M", "CMU Mocap |"]
+    row = next(line for line in text.splitlines() if "more diverse than Yan" in line)
+    human36m, cmu = row.strip("| ").split(" | ")[2:]
+    assert human36m == f"**supported**: 1.9 [{low:.3g}, {high:.3g}], 3 and 3 seeds"
+    assert cmu.startswith("**inconclusive (1 and 0 seeds)**")
+    euler = next(line for line in text.splitlines() if "Euler error at 80 ms is lower than Yan" in line)
+    assert "**supported**" in euler.split(" | ")[2]  # Tables 2-3 are Human3.6M's
+    assert "paper:" not in text  # the paper's numbers are in claims.md
     assert claims.main(["--readme", str(readme)]) == 0 and readme.read_text() == text  # regenerated, the same
 
 

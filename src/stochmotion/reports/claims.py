@@ -35,6 +35,7 @@ from omegaconf import OmegaConf
 from stochmotion import methods
 from stochmotion.files import shown, write_text_atomically
 from stochmotion.project import project_root
+from stochmotion.reports.tables import DATASET_LABELS
 
 CLAIMS_FILE = Path("reports") / "claims.yaml"
 LEVEL = 0.95
@@ -240,27 +241,47 @@ def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]
 BLOCK = re.compile(r"(<!-- claims:(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /claims:(?P=dir) -->)", re.S)
 
 
-def readme_block(directory: Path, shown: Path | None = None) -> str:
-    """The README's lines for the claims of `directory`'s tables: a verdict list with its numbers
-    (the paper's numbers and both methods' means are in claims.md), its links to `shown` (the
-    directory as the README names it; default `directory`)."""
+def readme_cell(row: dict) -> str:
+    """One claim in one group: its verdict, the difference with its interval, and the seeds."""
+    if row["verdict"] == NOT_RUN:
+        return NOT_RUN
+    numbers = number(float(row["difference"])) if row["difference"] else "no difference"
+    if row["low"]:
+        numbers += f" [{number(float(row['low']))}, {number(float(row['high']))}]"
+    seeds = (
+        "" if "seeds" in row["verdict"] else f", {row['n_better']} and {row['n_worse']} seeds"
+    )  # inconclusive (n seeds)
+    return f"**{row['verdict']}**: {numbers}{seeds}"
+
+
+def readme_block(directory: Path, link_dir: Path | None = None) -> str:
+    """The README's lines for the claims of `directory`'s tables: a table of the verdicts, a claim a
+    row and a dataset a column, with the differences and intervals (the paper's numbers and both
+    methods' means are in claims.md), its links to `link_dir` (the directory as the README names it;
+    default `directory`)."""
     path = directory / "claims.csv"
     if not path.is_file():
         return f"No verdicts yet: `{path}` does not exist (`make tables`).\n"
     with open(path, newline="") as stream:
         rows = list(csv.DictReader(stream))
-    lines = []
-    for row in (r for r in rows if r["verdict"] != NOT_RUN):  # claims.md lists those too
-        low, high = row["low"], row["high"]
-        where = f"{row['setting']}, {row['group']}"
-        numbers = f"difference {number(float(row['difference']))}" if row["difference"] else "no difference"
-        if low:
-            numbers += f", 95 % interval [{number(float(low))}, {number(float(high))}]"
-        seeds = f"{row['n_better']} and {row['n_worse']} seeds"
-        lines.append(f"- {row['text']} ({where}): **{row['verdict']}**; {numbers}, {seeds}.")
-    target = (shown or directory) / "claims.md"
-    link = f"[{target}]({target})"
-    return "\n".join(lines) + f"\n\nEvery number, with both methods' means and the paper's: {link}.\n"
+    datasets = [d for d in DATASET_LABELS if any(r["group"] == d for r in rows)]
+    pooled = sorted({r["group"] for r in rows if r["group"] not in DATASET_LABELS})  # Tables 2-3: Human3.6M
+    claims: dict[tuple[str, str], dict[str, str]] = {}
+    for row in rows:
+        column = row["group"] if row["group"] in DATASET_LABELS else "h36m"
+        claims.setdefault((row["id"], row["setting"]), {"text": row["text"], "setting": row["setting"]})
+        claims[(row["id"], row["setting"])][column] = readme_cell(row)
+    lines = [
+        "| claim | setting | " + " | ".join(DATASET_LABELS[d] for d in datasets) + " |",
+        "|---" * (len(datasets) + 2) + "|",
+    ]
+    for claim in claims.values():
+        cells = " | ".join(claim.get(d, "") for d in datasets)
+        lines.append(f"| {claim['text']} | {claim['setting']} | {cells} |")
+    notes = [f"The Euler claims (Tables 2-3, Human3.6M) are judged on the {group}." for group in pooled]
+    target = (link_dir or directory) / "claims.md"
+    notes.append(f"Every number, with both methods' means and the paper's: [{target}]({target}).")
+    return "\n".join(lines) + "\n\n" + " ".join(notes) + "\n"
 
 
 def update_readme(readme: Path, root: Path) -> list[str]:
