@@ -86,7 +86,7 @@ tables: $(STAMP)
 	$(MAKE) --no-print-directory docs
 
 # make docs: the README's verdict blocks and the documents whose numbers come from generated files
-# (docs/templates/ -> docs/performance.md, docs/evaluators.md, reports/*/FINDINGS.md), from what reports/ holds now;
+# (docs/templates/ -> docs/performance.md, docs/evaluators.md, reports/*/FINDINGS.md, reports/position_protocol/DATA.md), from what reports/ holds now;
 # run it after a reproduction or a benchmark. tests/test_fill.py and tests/test_docs.py check it.
 docs: $(STAMP)
 	$(PY) -m stochmotion.reports.claims --readme README.md

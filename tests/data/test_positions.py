@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import warnings
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from stochmotion import geometry as g
-from stochmotion.data import positions
+from stochmotion.data import position_facts, positions
 from stochmotion.data.__main__ import main as data_cli
 from stochmotion.data.datamodule import MotionDataModule, release_rows_to_quat
 from stochmotion.data.prepare import LeakageWarning, MissingFilesWarning, PrepareSettings, load_release
@@ -283,3 +284,83 @@ def test_bone_lengths_are_constant_and_those_of_the_skeleton(capsys):
     assert table.count("\n") == 18 and "| 11 | left shoulder | 8 (thorax) | 151.03 |" in table
     assert data_cli(["bones"]) == 0
     assert "| 16 | right wrist | 15 (right elbow) | 251.73 |" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------------- facts
+def _alone(poses: np.ndarray, threshold: float = 0.5) -> tuple[int, np.ndarray]:
+    """Windows without a neighbour and the set sizes, from every pairwise difference."""
+    distance = np.sqrt(((poses[:, None] - poses[None]) ** 2).sum(-1))  # (W, W)
+    sizes = (distance < threshold).sum(1)
+    return int((sizes == 1).sum()), sizes
+
+
+def test_the_facts_are_those_measured_on_the_files(release, miniature, tmp_path):
+    files = miniature[1]
+    facts = position_facts.position_facts(release)
+    kept = expected_windows(files)
+    test_keys = {f"{subject}/{stem}" for subject, stem, _ in kept}
+    per_subject = {
+        subject: sum(len(range(0, len(files[f"{key}.txt"]) - 125, 25)) for key in test_keys if key.startswith(subject))
+        for subject in ("S9/", "S11/")
+    }
+    assert facts["windows"] == {"S9": per_subject["S9/"], "S11": per_subject["S11/"], "all": len(kept)}
+    assert facts["protocol"]["complete_release"]["windows"] == {"S9": 3041, "S11": 2127, "all": 5168}
+    assert facts["windows_short"]["all"] == 5168 - len(kept)
+
+    sequences = facts["test_sequences"]
+    absent = sequences["absent"]
+    # The complete release's 59 test sequences: S9's 30 and S11's 29 (directions_2 is no protocol sequence).
+    assert (sequences["expected"], sequences["with_windows"]) == (59, len(test_keys))
+    assert absent["duplicate"]["sequences"] == ["S11/sittingdown_2"]
+    assert absent["not_protocol"]["sequences"] == ["S11/directions_2"]
+    assert "S9/walking_2" in absent["missing"]["sequences"] and absent["missing"]["count"] == 59 - len(test_keys) - 1
+    assert absent["missing"]["named"] == ", ".join(absent["missing"]["sequences"])
+    assert facts["duplicates_dropped"] == [
+        {"key": "S11/sittingdown_2", "duplicate_of": "S5/sittingdown_2", "split": "test"}
+    ]
+    assert facts["duplicates_in_training"] == {"groups": [], "count": 0, "named": "none"}
+
+    windows = positions.protocol_windows(release)
+    integrated = {key: positions.protocol_positions(files[f"{key}.txt"]).numpy() for key in test_keys}
+    alone, sizes = _alone(np.stack([integrated[w.key][w.last_observed].reshape(48) for w in windows]))
+    by_frame = [
+        positions.protocol_positions(files[f"{w.key}.txt"][w.last_observed][None], integrate_root=False)
+        for w in windows
+    ]
+    alone_by_frame, _ = _alone(np.stack([frame.reshape(48).numpy() for frame in by_frame]))
+    multimodal = facts["multimodal"]
+    assert (multimodal["windows"], multimodal["alone"], multimodal["with_neighbours"]) == (
+        len(kept),
+        alone,
+        len(kept) - alone,
+    )
+    assert multimodal["set_size"] == pytest.approx(
+        {"mean": sizes.mean(), "median": np.median(sizes), "max": sizes.max()}
+    )
+    assert multimodal["frame_by_frame"]["alone"] == alone_by_frame
+
+    rows = [files[f"{key}.txt"] for key in release.infos]
+    angles = np.concatenate([np.linalg.norm(r[1:, 3:6], axis=1) for r in rows])
+    root = facts["root_increment_rad"]
+    assert root["frames"] == sum(len(r) - 1 for r in rows)
+    assert root["median"] == pytest.approx(np.median(angles), abs=1e-6)
+    assert root["p99"] == pytest.approx(np.quantile(angles, 0.99), abs=1e-6)
+    assert root["frame_0_max"] == pytest.approx(max(np.abs(r[0, 3:6]).max() for r in rows), abs=1e-6)
+
+    bones = facts["bones_mm"]
+    assert list(bones) == list(positions.NAMES[1:])
+    offsets = 1000 * H36M_SKELETON.offsets.norm(dim=-1)
+    assert bones["right knee"]["rest"] == pytest.approx(float(offsets[positions.JOINTS[2]]))
+    assert bones["right knee"]["parent"] == "right hip" and bones["right knee"]["joint"] == 2
+    assert all(bone["min"] <= bone["rest"] + 1e-9 and bone["max"] >= bone["min"] for bone in bones.values())
+
+    # The command writes them with how they were made.
+    out = tmp_path / "facts.json"
+    args = ["facts", "--dataset", "h36m_positions", "--source", str(miniature[0]), "--cache-dir", str(tmp_path)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert data_cli([*args, "--out", str(out)]) == 0
+    written = json.loads(out.read_text())
+    assert list(written)[:3] == ["command", "commit", "machine"]
+    assert written["command"].startswith("python -m stochmotion.data facts --dataset h36m_positions")
+    assert {key: written[key] for key in facts} == json.loads(json.dumps(facts))

@@ -7,17 +7,20 @@ Skipped, with the reason, when the archive is not in ../shared/data (or STOCHMOT
 from __future__ import annotations
 
 import csv
+import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import real_archive
 
-from stochmotion.data import positions
+from stochmotion.data import position_facts, positions
 from stochmotion.data.__main__ import main as data_cli
 from stochmotion.data.prepare import LeakageWarning, MissingFilesWarning, load_release
 
 pytestmark = pytest.mark.real_data
+FACTS = Path(__file__).resolve().parents[2] / "reports" / "position_protocol" / "facts.json"
 
 # What this copy lacks of the protocol's 59 test sequences (../shared/data/README.md).
 ABSENT = {
@@ -127,3 +130,26 @@ def test_bone_lengths_over_every_frame(prepared):
     for bone in bones:
         assert bone.low is not None and bone.high is not None
         assert bone.high - bone.low < (0.2e-3 if bone.name == "spine" else 1e-6), bone
+
+
+def _flat(node: object, prefix: str = "") -> dict:
+    """Nested mappings and lists -> {"a.b.0": leaf}."""
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else None
+    if items is None:
+        return {prefix: node}
+    return {key: leaf for name, child in items for key, leaf in _flat(child, f"{prefix}{name}.").items()}
+
+
+def test_the_committed_facts_are_those_of_this_archive(prepared):
+    committed = json.loads(FACTS.read_text())
+    facts = position_facts.position_facts(prepared[0])
+    assert set(committed) == {"command", "commit", "machine", *facts}
+    # How the file was made (command, commit, machine) is not compared; every number and name is,
+    # the floats to their last digits (another machine's BLAS may sum in another order).
+    measured, expected = _flat(facts), _flat({key: committed[key] for key in facts})
+    assert measured.keys() == expected.keys()
+    floats = {key for key, value in expected.items() if isinstance(value, float)}
+    assert {key: measured[key] for key in floats} == pytest.approx({key: expected[key] for key in floats}, rel=1e-9)
+    assert {key: value for key, value in measured.items() if key not in floats} == {
+        key: value for key, value in expected.items() if key not in floats
+    }

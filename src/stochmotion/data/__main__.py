@@ -4,14 +4,19 @@
     python -m stochmotion.data windows --dataset cmu --source cmu_mocap.zip --out windows.csv
     python -m stochmotion.data windows --dataset h36m_positions --source h3.6m.zip --out windows.csv
     python -m stochmotion.data bones [--source h3.6m.zip] [--out bones.md]
+    python -m stochmotion.data facts --dataset h36m_positions --source h3.6m.zip --out facts.json
 
 `prepare` is what training does on first use; running it ahead of time lets a
 sweep start from a warm cache. `windows` exports the dataset's test windows:
 the standard ones (SPEC 4.1, 4.2), or the position protocol's (SPEC 4.4:
 columns subject, sequence, start, naming the test sequences this copy lacks).
 `bones` writes the 16 bone lengths of the position protocol's 17 joints on our
-skeleton, with their range over every frame of a release when given one. Bad
-input exits with status 1 and one message naming the file and line.
+skeleton, with their range over every frame of a release when given one.
+`facts` writes what the position protocol's data is on this copy (SPEC 4.5:
+windows, absent sequences, duplicates, multimodal sets, root increments, bone
+lengths) with the command, commit and machine, as JSON for
+docs/templates/position_data.md. Bad input exits with status 1 and one message
+naming the file and line.
 """
 
 from __future__ import annotations
@@ -19,14 +24,16 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import shlex
 import sys
 from pathlib import Path
 
-from stochmotion.data import positions
+from stochmotion.data import position_facts, positions
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings, load_release
 from stochmotion.data.protocols import export_windows, standard_windows
 from stochmotion.data.readers import DataFormatError
 from stochmotion.data.sources import DataSourceError
+from stochmotion.files import shown_in
 from stochmotion.project import default_cache_dir
 
 DATASETS = ("h36m", "cmu", positions.DATASET)
@@ -39,10 +46,13 @@ def main(argv: list[str] | None = None) -> int:
         ("prepare", "prepare and cache a release"),
         ("windows", "export the test windows"),
         ("bones", "the bone lengths of the position protocol's 17 joints (Markdown)"),
+        ("facts", "the measured facts of the position protocol's data (JSON)"),
     ):
         command = commands.add_parser(name, help=help_text)
         if name != "bones":
-            command.add_argument("--dataset", required=True, choices=DATASETS)
+            command.add_argument(
+                "--dataset", required=True, choices=(positions.DATASET,) if name == "facts" else DATASETS
+            )
         command.add_argument(
             "--source", required=name != "bones", help="zip archive, unpacked folder or URL of the release"
         )
@@ -51,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         command.add_argument("--sha256", default=None, help="expected sha256 of the archive")
         if name != "prepare":
-            command.add_argument("--out", required=name == "windows", help="output file (.csv or .json)")
+            command.add_argument(
+                "--out", required=name in ("windows", "facts"), help="output file (.csv, .json or .md)"
+            )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     dataset = positions.DATASET if args.command == "bones" else args.dataset
@@ -69,8 +81,13 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.out).write_text(table)
             print(args.out)
         return 0
-    assert release is not None, "prepare and windows require --source"
-    if args.command == "prepare":
+    assert release is not None, "prepare, windows and facts require --source"
+    if args.command == "facts":
+        words = ["python", "-m", "stochmotion.data", *(sys.argv[1:] if argv is None else argv)]
+        line = shown_in(shlex.join(words))  # paths below the working directory made relative
+        facts = position_facts.recorded(position_facts.position_facts(release), line)
+        print(position_facts.write_facts(facts, args.out))
+    elif args.command == "prepare":
         columns = release.manifest["columns"]
         print(
             json.dumps(

@@ -38,6 +38,7 @@ TEMPLATES = (
     ("docs/templates/evaluators.md", "docs/evaluators.md"),
     ("docs/templates/cpu_small.md", "reports/cpu_small/FINDINGS.md"),
     ("docs/templates/quality_sanity.md", "reports/quality_sanity/FINDINGS.md"),
+    ("docs/templates/position_data.md", "reports/position_protocol/DATA.md"),
 )
 PLACEHOLDER = re.compile(r"\{\{([^{}#]+)#([^{}:]+)(?::([^{}]*))?\}\}")
 VERDICT = "verdict"
