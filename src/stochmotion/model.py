@@ -11,6 +11,7 @@ network was a submodule hold it at the top level and are moved into that layout 
 load, to sample or to resume training (`network_layout`).
 """
 
+import inspect
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, cast
@@ -22,11 +23,18 @@ from omegaconf import DictConfig, OmegaConf
 from torch import Tensor
 
 from stochmotion.conditioning import Conditioning
-from stochmotion.network import DECODE_CHUNK, MotionNetwork, Samples
+from stochmotion.network import MotionNetwork, Samples
 from stochmotion.schedules import Curriculum, KLAnnealing, TeacherForcing
 from stochmotion.skeleton import Skeleton
 
 NETWORK = "network."  # the prefix of the network's keys in a checkpoint's state dict
+# The network's options and their defaults (skeleton, n_predicted, hidden_size, rot_weight,
+# skl_weight, constants, hold_constant, compile, decode_chunk): Backbone passes them through.
+NETWORK_OPTIONS = {
+    name: parameter.default
+    for name, parameter in inspect.signature(MotionNetwork.__init__).parameters.items()
+    if parameter.default is not inspect.Parameter.empty
+}
 
 
 def _plain(config: Mapping | None) -> dict:
@@ -65,36 +73,31 @@ class Backbone(L.LightningModule):
     def __init__(
         self,
         conditioning: Mapping,
-        skeleton: str = "h36m",
-        n_predicted: int = 60,
-        hidden_size: int = 128,
         lr: float = 1e-3,
         teacher_forcing_epochs: int = 10,
         kl_annealing: Mapping | None = None,
         curriculum: Mapping | None = None,
-        rot_weight: float = 1.0,
-        skl_weight: float = 1.0,
-        constants: Mapping | None = None,
-        hold_constant: bool = True,
-        compile: bool = False,
-        decode_chunk: int = DECODE_CHUNK,
+        **network: Any,
     ):
+        unknown = sorted(set(network) - set(NETWORK_OPTIONS))
+        if unknown:
+            raise TypeError(f"Backbone got unknown options {unknown}; the network's are {sorted(NETWORK_OPTIONS)}")
         conditioning, kl_annealing, curriculum = map(_plain, (conditioning, kl_annealing, curriculum))
-        constants = _plain(constants) or None
+        network = {**NETWORK_OPTIONS, **network}
+        network["constants"] = _plain(network["constants"]) or None
         super().__init__()
-        self.save_hyperparameters()
-        self.network = MotionNetwork(
-            conditioning,
-            skeleton=skeleton,
-            n_predicted=n_predicted,
-            hidden_size=hidden_size,
-            rot_weight=rot_weight,
-            skl_weight=skl_weight,
-            constants=constants,
-            hold_constant=hold_constant,
-            compile=compile,
-            decode_chunk=decode_chunk,
+        # Every option, the network's defaults included, is saved in the checkpoint.
+        self.save_hyperparameters(
+            {
+                "conditioning": conditioning,
+                "lr": lr,
+                "teacher_forcing_epochs": teacher_forcing_epochs,
+                "kl_annealing": kl_annealing,
+                "curriculum": curriculum,
+                **network,
+            }
         )
+        self.network = MotionNetwork(conditioning, **network)
         self.teacher_forcing = TeacherForcing(teacher_forcing_epochs)
         self.kl_annealing = KLAnnealing(**kl_annealing)
         self.curriculum = Curriculum(**curriculum)
