@@ -1,0 +1,229 @@
+"""The Human3.6M position protocol's metrics (SPEC 4.4, 5) of one predictor over all its test windows.
+
+    python -m stochmotion.evaluation.positions --baseline zero_velocity --source h3.6m.zip \
+        --out reports/position_protocol/zero_velocity.json
+    python -m stochmotion.evaluation.positions --run RUN_DIR --out RUN_DIR/position_protocol.json
+
+`evaluate_positions` samples K futures (default 50) of every test window of the data module
+(`data=h36m_positions`) from its observed quaternions, turns them into the protocol's 48-vectors
+(`stochmotion.data.positions.protocol_positions`, the root's orientation continued from the
+window's last observed frame) and scores them against the windows' true futures:
+
+- APD: mean distance over the K(K-1)/2 pairs of whole flattened futures (100 x 48 values);
+- ADE / FDE: min over K of the mean (last) frame distance, a frame the flat 48-vector;
+- MMADE / MMFDE: per future of the window's multimodal set (the test windows whose last observed
+  48-vector is within 0.5 of its own, itself included: `multimodal_ground_truth`), min over K of
+  its ADE / FDE, averaged over the set;
+
+each averaged over every window (HumanMAC, BeLFusion) and over the windows whose set holds more
+than themselves (GSPS's script). A deterministic method gives K equal futures, as the other
+evaluations sample it (zero velocity: APD 0); equal samples are converted once. Not yet the
+literature's zero velocity: `baselines/zero_velocity.py` repeats the last observed quaternions,
+the root's per-frame rotation increment among them, so its body keeps turning at the last
+observed rate, where the literature's holds the 48-vector still; no zero-velocity row of this
+protocol is committed until the baseline holds the root's increment at the identity here.
+Windows go through in chunks, so no more than `chunk` windows' samples are held at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+from stochmotion import metrics as M
+from stochmotion.data import positions
+from stochmotion.data.datamodule import MotionDataModule
+from stochmotion.data.position_facts import recorded, write_facts
+from stochmotion.evaluation.predictors import BaselinePredictor, Predictor, load_run
+from stochmotion.files import shown_in
+from stochmotion.methods import conf_dir, strip_report
+
+METRICS = ("apd", "ade", "fde", "mmade", "mmfde")
+SUBSETS = ("all", "with_neighbours")  # every window; those whose multimodal set holds another too
+#: the 17 rows of the metrics' position layout: the root's (zero) row, then the protocol's 16 joints
+LAYOUT_JOINTS = tuple(range(positions.N_VALUES // 3 + 1))
+
+
+def with_root(joints16: torch.Tensor) -> torch.Tensor:
+    """(..., 16, 3) root-relative positions -> (..., 17, 3) float64, the root's zero row first,
+    the layout the metrics of `stochmotion.metrics` read with `joints=LAYOUT_JOINTS`."""
+    joints16 = torch.as_tensor(joints16).double()
+    return torch.cat((joints16.new_zeros(*joints16.shape[:-2], 1, 3), joints16), dim=-2)
+
+
+def sample_positions(samples: torch.Tensor, initial: torch.Tensor) -> torch.Tensor:
+    """(B, K, T, J, 4) quaternion futures -> (B, K, T, 16, 3) float64 protocol positions.
+
+    initial: (B, 3, 3) the root's orientation at each window's last observed frame. When a
+    window's K samples are all equal (a deterministic method) its positions are computed once.
+    """
+    B, K = samples.shape[:2]
+    assert initial.shape == (B, 3, 3), f"orientations {tuple(initial.shape)} for {B} windows"
+    samples = samples.double().cpu()
+    if torch.equal(samples, samples[:, :1].expand_as(samples)):
+        once = positions.protocol_positions(samples[:, 0], initial=initial)  # (B, T, 16, 3)
+        return once[:, None].expand(B, K, *once.shape[1:])
+    return positions.protocol_positions(samples, initial=initial[:, None])
+
+
+def _metrics() -> dict:
+    """A fresh metric of each name of `METRICS`, reading the layout of `with_root`."""
+    joints = LAYOUT_JOINTS
+    return {
+        "apd": M.APD(joints=joints),
+        "ade": M.ADE(joints=joints),
+        "fde": M.FDE(joints=joints),
+        "mmade": M.MMADE(joints=joints),
+        "mmfde": M.MMFDE(joints=joints),
+    }
+
+
+def _merged(groups: list[dict]) -> dict:
+    """The metrics of disjoint groups of windows as one: each of the scored groups' states summed."""
+    scored = [metrics for metrics in groups if metrics["ade"].update_called]
+    if not scored:
+        return _metrics()
+    total = {name: metric.clone() for name, metric in scored[0].items()}
+    for metrics in scored[1:]:
+        for name, metric in total.items():
+            metric.merge_state(metrics[name])
+    return total
+
+
+def _values(metrics: dict) -> dict[str, float | None]:
+    return {name: float(metric.compute()) if metric.update_called else None for name, metric in metrics.items()}
+
+
+def evaluate_positions(
+    predictor: Predictor, datamodule: MotionDataModule, k: int = 50, chunk: int = 16, seed: int = 0
+) -> dict:
+    """APD, ADE, FDE, MMADE and MMFDE of `predictor` over every test window of `datamodule`.
+
+    The data module is the position protocol's (`data=h36m_positions`); the predictor maps
+    observed quaternions (B, t, J, 4) to K futures (B, K, 100, J, 4). Returns {"k", "seed",
+    "windows": counts per subject, "all", "with_neighbours", "alone", "multimodal_set_size":
+    mean, "metrics": {"all": {...}, "with_neighbours": {...}}}, metres.
+    """
+    release = datamodule.load_release()
+    windows = datamodule.test_windows()
+    if not windows:
+        raise ValueError(f"{datamodule.source}: the position protocol finds no test windows")
+    multimodal = positions.multimodal_ground_truth(positions.last_observed_poses(release, windows))
+    futures = positions.window_positions(release, windows)[:, positions.N_OBSERVED :]  # (W, 100, 16, 3)
+    orientations = positions.last_observed_orientations(release, windows)  # (W, 3, 3)
+    sizes = multimodal.sizes
+    # Each window is scored once, in one of two disjoint groups; "all" is their merged states.
+    groups = {"with_neighbours": _metrics(), "alone": _metrics()}
+    torch.manual_seed(seed)
+    with torch.no_grad():
+        for batch in datamodule.test_dataloader():
+            for part in torch.arange(len(batch["window"])).split(chunk):
+                index = batch["window"][part]  # (b,) window indices
+                samples = predictor.sample(batch["observed"][part], k, positions.N_PREDICTED)
+                assert samples.shape[:3] == (len(index), k, positions.N_PREDICTED), (
+                    f"{predictor.name} gave samples {tuple(samples.shape)} for {len(index)} windows, "
+                    f"K = {k}, {positions.N_PREDICTED} frames"
+                )
+                pred = with_root(sample_positions(samples, orientations[index]))  # (b, K, 100, 17, 3)
+                truth = with_root(torch.from_numpy(futures[index.numpy()]))  # (b, 100, 17, 3)
+                neighboured = torch.from_numpy(sizes[index.numpy()] > 1)
+                for group, mask in (("with_neighbours", neighboured), ("alone", ~neighboured)):
+                    if not mask.any():
+                        continue
+                    sets = [with_root(torch.from_numpy(futures[multimodal.sets[i]])) for i in index[mask].tolist()]
+                    metrics = groups[group]
+                    metrics["apd"].update(pred[mask])
+                    metrics["ade"].update(pred[mask], truth[mask])
+                    metrics["fde"].update(pred[mask], truth[mask])
+                    metrics["mmade"].update(pred[mask], sets)
+                    metrics["mmfde"].update(pred[mask], sets)
+    return {
+        "k": k,
+        "seed": seed,
+        "windows": {**positions.window_counts(windows), "all": len(windows)},
+        "with_neighbours": multimodal.n_with_neighbours,
+        "alone": multimodal.n_alone,
+        "multimodal_set_size": float(sizes.mean()),
+        "metrics": {
+            "all": _values(_merged(list(groups.values()))),
+            "with_neighbours": _values(groups["with_neighbours"]),
+        },
+    }
+
+
+# ----------------------------------------------------------------------------- command line
+
+
+def baseline_and_data(name: str, source: str, cache_dir: str | None = None) -> tuple[Predictor, MotionDataModule]:
+    """conf/baseline/<name>.yaml's baseline and the data module of conf/data/h36m_positions.yaml."""
+    overrides = [f"baseline={name}", f"data={positions.DATASET}", f"data.source={source}"]
+    if cache_dir:
+        overrides.append(f"paths.cache_dir={cache_dir}")
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=overrides)
+    return BaselinePredictor(instantiate(strip_report(cfg.baseline))), instantiate(cfg.data, _convert_="all")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m stochmotion.evaluation.positions", description=__doc__)
+    method = parser.add_mutually_exclusive_group(required=True)
+    method.add_argument("--baseline", help="an untrained baseline of conf/baseline/, e.g. zero_velocity")
+    method.add_argument("--run", type=Path, help="a training run whose config has data=h36m_positions")
+    parser.add_argument("--source", help="the release (h3.6m.zip); a run's own data.source when omitted")
+    parser.add_argument("--checkpoint-choice", default="last", choices=("last", "best"), help="a run's checkpoint")
+    parser.add_argument("--cache-dir", default=None, help="where the prepared release is cached")
+    parser.add_argument("--k", type=int, default=50, help="samples per window")
+    parser.add_argument("--chunk", type=int, default=16, help="windows sampled at once, each with its K samples")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="the JSON file to write")
+    args = parser.parse_args(argv)
+    predictor: Predictor
+    if args.run is not None:
+        trained, datamodule, _, _ = load_run(args.run, None, args.source, args.checkpoint_choice)
+        predictor = trained
+        if args.cache_dir:
+            datamodule.cache_dir = args.cache_dir
+        if datamodule.dataset != positions.DATASET:
+            print(
+                f"error: {args.run} was trained on data={datamodule.dataset}, not {positions.DATASET}", file=sys.stderr
+            )
+            return 1
+        provenance = {"run": str(args.run), "checkpoint": str(trained.checkpoint)}
+    elif args.source is None:
+        parser.error("--baseline needs --source (the release)")
+    else:
+        predictor, datamodule = baseline_and_data(args.baseline, args.source, args.cache_dir)
+        provenance = {}
+    started = time.perf_counter()
+    result = evaluate_positions(predictor, datamodule, k=args.k, chunk=args.chunk, seed=args.seed)
+    words = ["python", "-m", "stochmotion.evaluation.positions", *(sys.argv[1:] if argv is None else argv)]
+    record = recorded(
+        {
+            "method": predictor.name,
+            **provenance,
+            "source_sha256": datamodule.load_release().manifest["source_sha256"],
+            **result,
+            "wall_s": round(time.perf_counter() - started, 1),
+        },
+        shown_in(shlex.join(words)),
+    )
+    print(write_facts(record, args.out))
+    for subset in SUBSETS:
+        values = ", ".join(
+            f"{name} {value:.4f}" for name, value in record["metrics"][subset].items() if value is not None
+        )
+        print(
+            f"{subset} ({record['windows']['all'] if subset == 'all' else record['with_neighbours']} windows): {values}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
