@@ -109,7 +109,7 @@ def test_a_committed_summary_agrees_with_its_table(folder):
                 if (setting, method) not in table:  # Table 1 shows the stochastic schemes only
                     continue
                 cell = table[(setting, method)]
-                assert row["diversity"]["mean"] == pytest.approx(float(cell[f"{dataset}/diversity"]), rel=1e-12)
+                assert row["diversity"]["mean"] == float(cell[f"{dataset}/diversity"])  # the very table cell
                 assert row["diversity"]["n"] == int(cell[f"{dataset}/diversity/n"])
                 checked += 1
     assert checked

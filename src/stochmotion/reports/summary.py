@@ -29,7 +29,7 @@ from itertools import permutations
 from pathlib import Path
 
 from stochmotion import methods
-from stochmotion.reports.cells import select
+from stochmotion.reports.cells import make_cell, select
 from stochmotion.reports.discovery import Result
 from stochmotion.reports.tables import HORIZONS_MS, STANDARD_ACTIONS
 
@@ -42,7 +42,8 @@ EULER_TABLES = ("table2", "table3")
 
 
 def statistics(values: Sequence[float | None]) -> dict:
-    """{"mean", "std" (sample std, None for one value), "n"} of finite values; n = 0 when none."""
+    """{"mean", "std" (sample std, None for one value), "n"} of finite values; n = 0 when none: the
+    statistics of a table cell (`cells.make_cell`) for values that are not in metrics.json."""
     finite = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not finite:
         return {"mean": None, "std": None, "n": 0}
@@ -61,10 +62,12 @@ def methods_of(results: Sequence[Result], dataset: str, setting: str) -> list[st
 
 
 def metric_rows(usable: dict[str, list[Result]], keys: Sequence[str]) -> dict[str, dict]:
-    """{method: {key: statistics}} for the methods whose results have at least one of `keys`."""
+    """{method: {key: {"mean", "std", "n"}}} for the methods whose results have at least one of
+    `keys`: the table cell of the metric (`cells.make_cell`), so the summary and the tables agree."""
     rows = {}
     for method, runs in usable.items():
-        row = {key: statistics([(r.metrics or {}).get(key) for r in runs]) for key in keys}
+        cells = {key: make_cell(runs, [], (key,), method, "") for key in keys}
+        row = {key: {"mean": cell.mean, "std": cell.std, "n": cell.n} for key, cell in cells.items()}
         if any(cell["n"] for cell in row.values()):
             rows[method] = row
     return rows
@@ -182,7 +185,7 @@ def summarise(results: Sequence[Result], settings: Sequence[str]) -> dict:
             schemes = {m: runs for m, runs in usable.items() if not any(r.baseline for r in runs)}
             datasets[dataset] = {
                 "seeds": {m: sorted(r.seed for r in runs if r.seed is not None) for m, runs in usable.items()},
-                "decomposition": metric_rows({m: r for m, r in schemes.items()}, DECOMPOSITION),
+                "decomposition": metric_rows(schemes, DECOMPOSITION),
                 "accuracy": metric_rows(usable, ACCURACY),
                 "euler_wins": euler_wins(usable),
                 "over_training": over_training(schemes),
