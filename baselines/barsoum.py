@@ -25,7 +25,7 @@ written before these options load as that.
 import torch
 from torch import Tensor, nn
 
-from stochmotion.conditioning import CapacityBlock, Conditioning, ConditioningOutput, in_checkpoint, weight_norm
+from stochmotion.conditioning import CapacityBlock, Conditioning, ConditioningOutput, weight_norm
 
 NOISES = ("uniform", "normal")
 
@@ -62,7 +62,7 @@ class AdditiveNoise(Conditioning):
     @classmethod
     def upgrade_options(cls, options: dict, state_keys: set[str]) -> dict:
         """A checkpoint from before the `noise` option drew z ~ N(0, I) of size L (noise_size null)."""
-        if "noise" in options or in_checkpoint(state_keys, "initial_weight_norm"):
+        if "noise" in options or "initial_weight_norm" in state_keys:
             return options
         return {**options, "noise": "normal", "noise_size": options.get("noise_size"), "init_std": None}
 

@@ -61,13 +61,6 @@ def weight_norm(*weights: Tensor) -> float:
     return float(torch.sqrt(functools.reduce(operator.add, (w.detach().pow(2).sum() for w in weights))))
 
 
-def in_checkpoint(state_keys: set[str], name: str) -> bool:
-    """Whether a checkpoint's state-dict keys hold the scheme's `name` (e.g. "latent_map.0.weight"):
-    under "network.conditioning.", or "conditioning." in a checkpoint written before the network
-    was a submodule (`upgrade_options`)."""
-    return any(key == f"conditioning.{name}" or key.endswith(f".conditioning.{name}") for key in state_keys)
-
-
 class ResBlock2(nn.Module):
     """Two-layer residual block L -> out: r = W_s v + W_2 relu(W_1 v) (Mix-and-Match's; SPEC 3.2)."""
 
@@ -133,8 +126,9 @@ class Conditioning(nn.Module):
     def upgrade_options(cls, options: dict, state_keys: set[str]) -> dict:
         """The options under which a checkpoint written by an older version of the scheme loads as it was.
 
-        options: the scheme's config saved in the checkpoint; state_keys: its state-dict
-        keys (`in_checkpoint` finds the scheme's among them). Default: unchanged.
+        options: the scheme's config saved in the checkpoint; state_keys: the keys of the
+        scheme's own state dict in it (e.g. "latent_map.0.weight"; `model.scheme_keys`).
+        Default: unchanged.
         """
         return options
 

@@ -30,7 +30,6 @@ from stochmotion.conditioning import (
     ConditioningOutput,
     ResBlock2,
     gaussian_kl,
-    in_checkpoint,
     reparameterise,
     resample,
     weight_norm,
@@ -105,7 +104,7 @@ class MixAndMatch(Conditioning):
     @classmethod
     def upgrade_options(cls, options: dict, state_keys: set[str]) -> dict:
         """A checkpoint from before `placement` existed has no g: it placed the noise by rank."""
-        if "placement" in options or in_checkpoint(state_keys, "latent_map.0.weight"):
+        if "placement" in options or "latent_map.0.weight" in state_keys:
             return options
         return {**options, "placement": "rank"}
 

@@ -55,6 +55,13 @@ def network_layout(state_dict: Mapping[str, Any]) -> dict[str, Any]:
     return {NETWORK + key: value for key, value in state_dict.items()}
 
 
+def scheme_keys(state_dict: Mapping[str, Any]) -> set[str]:
+    """The keys of the scheme's own state dict in a checkpoint's, of either layout (`network_layout`):
+    what `Conditioning.upgrade_options` reads."""
+    prefix = NETWORK + "conditioning."
+    return {key.removeprefix(prefix) for key in network_layout(state_dict) if key.startswith(prefix)}
+
+
 class Backbone(L.LightningModule):
     """`MotionNetwork` trained with teacher forcing, KL annealing and a curriculum (SPEC 3.1).
 
@@ -143,7 +150,7 @@ class Backbone(L.LightningModule):
         scheme: type[Conditioning] = Conditioning
         if "_target_" in options:
             scheme = hydra.utils.get_class(options["_target_"])
-        upgraded = scheme.upgrade_options(options, set(network_layout(state.get("state_dict", {}))))
+        upgraded = scheme.upgrade_options(options, scheme_keys(state.get("state_dict", {})))
         extra: dict[str, Any] = {"conditioning": upgraded} if upgraded != options else {}
         return cls.load_from_checkpoint(checkpoint, map_location=map_location, **extra)
 
@@ -154,7 +161,7 @@ class Backbone(L.LightningModule):
         if "state_dict" in checkpoint:
             checkpoint["state_dict"] = network_layout(checkpoint["state_dict"])
         options = dict(self.hparams["conditioning"])
-        upgraded = type(self.conditioning).upgrade_options(options, set(checkpoint.get("state_dict", {})))
+        upgraded = type(self.conditioning).upgrade_options(options, scheme_keys(checkpoint.get("state_dict", {})))
         if upgraded != options:
             needed = " ".join(f"conditioning.{k}={v}" for k, v in upgraded.items() if options.get(k) != v)
             raise ValueError(

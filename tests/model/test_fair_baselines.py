@@ -67,10 +67,10 @@ def test_barsoum_keeps_w_s_initial_norm_through_a_checkpoint_and_logs_w_over_tra
 
 def test_a_barsoum_checkpoint_from_before_the_noise_options_loads_as_it_was_trained():
     options = {"_target_": "stochmotion.baselines.barsoum.AdditiveNoise", "noise_size": None}
-    upgraded = AdditiveNoise.upgrade_options(options, {"conditioning.noise_transform.weight"})
+    upgraded = AdditiveNoise.upgrade_options(options, {"noise_transform.weight"})
     assert upgraded["noise"] == "normal" and upgraded["noise_size"] is None and upgraded["init_std"] is None
     now = {**options, "noise": "uniform"}
-    assert AdditiveNoise.upgrade_options(now, {"conditioning.initial_weight_norm"}) == now
+    assert AdditiveNoise.upgrade_options(now, {"initial_weight_norm"}) == now
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from stochmotion.model import Backbone
+from stochmotion.model import Backbone, scheme_keys
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 CHECKPOINT = FIXTURES / "mixmatch_rank_placement.ckpt"
@@ -62,6 +62,6 @@ def test_a_new_checkpoint_needs_no_upgrade(tmp_path):
     model = Backbone({"_target_": "stochmotion.mixmatch.MixAndMatch"}, hidden_size=8, n_predicted=3)
     state = {"state_dict": model.state_dict()}
     model.on_load_checkpoint(state)  # no error
-    assert type(model.conditioning).upgrade_options(dict(model.hparams.conditioning), set(state["state_dict"])) == dict(
-        model.hparams.conditioning
-    )
+    assert type(model.conditioning).upgrade_options(
+        dict(model.hparams.conditioning), scheme_keys(state["state_dict"])
+    ) == dict(model.hparams.conditioning)
