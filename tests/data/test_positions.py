@@ -364,3 +364,14 @@ def test_the_facts_are_those_measured_on_the_files(release, miniature, tmp_path)
     assert list(written)[:3] == ["command", "commit", "machine"]
     assert written["command"].startswith("python -m stochmotion.data facts --dataset h36m_positions")
     assert {key: written[key] for key in facts} == json.loads(json.dumps(facts))
+
+
+def test_the_windows_export_refuses_a_path_that_is_not_csv(tmp_path, capsys):
+    from stochmotion.data.__main__ import main
+
+    out = tmp_path / "windows.json"
+    assert (
+        main(["windows", "--dataset", "h36m_positions", "--source", str(tmp_path / "absent.zip"), "--out", str(out)])
+        == 1
+    )
+    assert "written as CSV" in capsys.readouterr().err and not out.exists()

@@ -67,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     dataset = positions.DATASET if args.command == "bones" else args.dataset
+    if args.command == "windows" and dataset == positions.DATASET and Path(args.out).suffix != ".csv":
+        print(f"error: --out {args.out}: the position protocol's windows are written as CSV (.csv)", file=sys.stderr)
+        return 1
     try:
         release = None if args.source is None else _load(dataset, args)
     except (DataFormatError, DataSourceError) as error:

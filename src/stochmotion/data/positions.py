@@ -40,6 +40,7 @@ from torch.utils.data import Dataset
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings
 from stochmotion.data.releases import release_layout
 from stochmotion.geometry import expmap_to_rotmat, quat_to_rotmat
+from stochmotion.metrics.displacement import MULTIMODAL_THRESHOLD
 from stochmotion.skeleton import H36M_POSITION_JOINTS, H36M_SKELETON, Skeleton
 
 DATASET = "h36m_positions"  # the data module's name for this protocol
@@ -74,7 +75,6 @@ N_VALUES = 3 * (len(JOINTS) - 1)  # 48 values a frame
 N_OBSERVED = 25
 N_PREDICTED = 100
 WINDOW_STRIDE = 25
-MULTIMODAL_THRESHOLD = 0.5
 TRAIN_SUBJECTS = (1, 5, 6, 7, 8)
 TEST_SUBJECTS = (9, 11)
 #: corrupted in the D3 data, so the protocol has one S11 directions take: by its frame count the
@@ -216,6 +216,8 @@ def absent_test_sequences(release: PreparedRelease) -> dict[str, str]:
 def export_windows(windows: list[PositionWindow], path: str | Path) -> Path:
     """Write the windows to a CSV file with the columns subject, sequence, start."""
     path = Path(path)
+    if path.suffix != ".csv":
+        raise ValueError(f"{path}: the position protocol's windows are written as CSV; expected a .csv path")
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)

@@ -67,11 +67,12 @@ from stochmotion.drivers.commands import (
 )
 from stochmotion.drivers.record import LOG_FILE, git_state, machine, step_entry, write_record
 from stochmotion.drivers.steps import run, thread_env
-from stochmotion.evaluation.curves import CURVES_FILE, checkpoint_step, read_curves
+from stochmotion.evaluation.curves import checkpoint_step, read_curves
 from stochmotion.reports.archive import archive
 from stochmotion.reports.cli import main as reports_main
 from stochmotion.reports.discovery import ATTEMPT, training_status
 from stochmotion.scales import Scale, quoted
+from stochmotion.training.rundir import CURVES_FILE
 
 DATASETS = ("h36m", "cmu")
 TABLES, CURVE_FIGURES = ("table1", "table2", "table3"), ("fig5", "fig6")

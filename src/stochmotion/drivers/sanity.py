@@ -61,7 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     runs = Path(args.runs) / args.data
     record: dict = {
         "data": args.data,
-        "invocation": shown_in(shlex.join(python("-m", "stochmotion.drivers.sanity", *(argv or sys.argv[1:])))),
+        "invocation": shown_in(
+            shlex.join(python("-m", "stochmotion.drivers.sanity", *(sys.argv[1:] if argv is None else argv)))
+        ),
         "git": git_state(),
         "machine": machine(),
         "evaluations": {},

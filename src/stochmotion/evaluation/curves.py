@@ -50,10 +50,10 @@ from stochmotion.evaluators.quality import QualityClassifierConfig, train_qualit
 from stochmotion.model import Backbone
 from stochmotion.network import MotionNetwork
 from stochmotion.training.resume import load_run_config
+from stochmotion.training.rundir import CURVES_FILE
 
 log = logging.getLogger(__name__)
 
-CURVES_FILE = "curves.csv"
 COLUMNS = (
     "step",
     "checkpoint",

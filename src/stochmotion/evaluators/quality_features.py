@@ -335,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     real_smoothed = motion_statistics(*smoothed_parts(*real))
     record: dict = {
         "dataset": dataset,
-        "invocation": shown_in(shlex.join([sys.executable, "-m", PROG, *(argv or sys.argv[1:])])),
+        "invocation": shown_in(shlex.join([sys.executable, "-m", PROG, *(sys.argv[1:] if argv is None else argv)])),
         "git": git_state(),
         "machine": machine(),
         "n_per_class": n,

@@ -166,11 +166,14 @@ def read_table(path: Path) -> dict[str, dict[str, dict]]:
 
 def evaluate_claims(claims: list[Claim], tables: Path) -> list[Verdict]:
     verdicts = []
+    read: dict[Path, dict[str, dict[str, dict]]] = {}  # each table once, whatever its claims
     for claim in claims:
         path = tables / f"{claim.table}.csv"
         if not path.is_file():
             continue
-        for setting, rows in read_table(path).items():
+        if path not in read:
+            read[path] = read_table(path)
+        for setting, rows in read[path].items():
             splits: list[tuple[str, tuple[str, ...]]]
             if claim.table == "table1":
                 splits = [(group, (group,)) for group in claim.groups]

@@ -32,6 +32,7 @@ from stochmotion import methods
 from stochmotion.reports.cells import make_cell, select
 from stochmotion.reports.discovery import Result
 from stochmotion.reports.tables import HORIZONS_MS, STANDARD_ACTIONS
+from stochmotion.training.rundir import CURVES_FILE, LOG_FILE
 
 SUMMARY_MD, SUMMARY_JSON = "summary.md", "summary.json"
 DECOMPOSITION = ("diversity", "diversity_z_only", "diversity_index_only")
@@ -131,15 +132,12 @@ def at_fractions(points: Sequence[tuple[float, float]], last_step: float) -> lis
     return values
 
 
-def run_over_training(run: Path) -> dict[str, list[float | None]] | None:
+def run_over_training(run: Path) -> dict | None:
     """A run's training KL of the epoch and its checkpoints' diversity at FRACTIONS of training."""
-    log = [
-        (number_or_none(row.get("step")), number_or_none(row.get(KL_COLUMN)))
-        for row in read_rows(run / "csv" / "metrics.csv")
-    ]
+    log = [(number_or_none(row.get("step")), number_or_none(row.get(KL_COLUMN))) for row in read_rows(run / LOG_FILE)]
     kl = sorted((s, v) for s, v in log if s is not None and v is not None)
     curves = [
-        (number_or_none(row.get("step")), number_or_none(row.get("diversity"))) for row in read_rows(run / "curves.csv")
+        (number_or_none(row.get("step")), number_or_none(row.get("diversity"))) for row in read_rows(run / CURVES_FILE)
     ]
     diversity = sorted((s, v) for s, v in curves if s is not None and v is not None)
     last = max([s for s, _ in kl] + [s for s, _ in diversity], default=None)
@@ -148,7 +146,7 @@ def run_over_training(run: Path) -> dict[str, list[float | None]] | None:
     return {
         "kl": at_fractions(kl, last),
         "diversity": at_fractions(diversity, last) if diversity else [None] * len(FRACTIONS),
-        "last_step": [last],
+        "last_step": last,
     }
 
 
@@ -156,7 +154,7 @@ def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
     """{method: {"fractions", "kl": [statistics], "diversity": [statistics], "last_step": statistics}}."""
     rows = {}
     for method, runs in usable.items():
-        traces = [t for t in (run_over_training(r.path) for r in runs if not r.baseline) if t is not None]
+        traces = [t for t in (run_over_training(r.path) for r in runs) if t is not None]
         if not traces:
             continue
         # N/A: the scheme has no KL term; "not comparable": Walker's sum of per-step KLs.
@@ -164,7 +162,7 @@ def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
         rows[method] = {
             "fractions": list(FRACTIONS),
             "kl_status": status[0] if status else None,
-            "last_step": statistics([t["last_step"][0] for t in traces]),
+            "last_step": statistics([t["last_step"] for t in traces]),
             **{
                 key: [statistics([t[key][i] for t in traces]) for i in range(len(FRACTIONS))]
                 for key in ("kl", "diversity")
