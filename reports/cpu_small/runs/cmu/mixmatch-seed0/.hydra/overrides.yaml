@@ -1,0 +1,4 @@
+- experiment=cpu_small
+- data=cmu
+- conditioning=mixmatch
+- seed=0

@@ -1,0 +1,4 @@
+- experiment=cpu_small
+- data=h36m
+- conditioning=none
+- seed=0

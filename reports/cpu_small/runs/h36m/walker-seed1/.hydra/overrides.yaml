@@ -1,0 +1,5 @@
+- experiment=cpu_small
+- data=h36m
+- conditioning=walker
+- seed=1
+- callbacks=[default,training_curves]
