@@ -16,11 +16,11 @@ from stochmotion.evaluation.conditions import build_conditions
 from stochmotion.evaluation.learned import quality_hook
 from stochmotion.evaluation.predictors import BaselinePredictor
 from stochmotion.evaluation.protocol import write_outputs
-from stochmotion.evaluation.scoring import EvaluationOptions, evaluate_method
+from stochmotion.evaluation.scoring import EvaluationOptions, evaluate_method, position_joints
 from stochmotion.evaluators import quality as quality_classifier
 from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.geometry import quat_normalize
-from stochmotion.skeleton import H36M_POSITION_JOINTS
+from stochmotion.skeleton import H36M_POSITION_JOINTS, skeleton_for
 
 SAMPLE_KEYS = ("obs_quat", "gt_quat", "pred_quat", "obs_pos", "gt_pos", "pred_pos", "window_id")
 
@@ -244,3 +244,10 @@ def test_chunked_kinematics_leave_the_position_metrics_unchanged(chunk):
             value = metric.compute()
             values.append(torch.cat([v.flatten() for v in value.values()]) if isinstance(value, dict) else value)
         assert torch.equal(values[0], values[1])
+
+
+@pytest.mark.parametrize("dataset", ["h36m", "synthetic", "h36m_positions", "cmu"])
+def test_the_position_metrics_read_the_17_joints_on_human36m_s_skeleton_and_every_joint_on_cmu(dataset):
+    skeleton = skeleton_for(dataset)
+    expected = tuple(range(38)) if dataset == "cmu" else H36M_POSITION_JOINTS
+    assert position_joints(dataset, skeleton) == expected

@@ -306,7 +306,7 @@ def zero_velocity_of_the_spec() -> dict[tuple[str, str], str]:
 
 
 def test_every_number_of_the_literature_file_is_shown_beside_the_computed_rows(runs, tmp_path):
-    entries = read_entries(default_literature())
+    entries = [e for e in read_entries(default_literature()) if e["table"] != "positions"]  # its own table
     assert {e["table"] for e in entries} == {"table1", "table2", "table3"}
     table1_columns = {c.key: c.label for c in table1_spec().groups[0].columns}
     assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
@@ -333,6 +333,7 @@ def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_ze
     ours = {
         (e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e
         for e in read_entries(default_literature())
+        if e["table"] != "positions"  # stochmotion.reports.positions' rows
     }
     # The Tr KL column is `kl_train` here (measured at evaluation); the paper's file names it kl_train_final.
     paper = [

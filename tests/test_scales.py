@@ -37,7 +37,7 @@ def test_every_experiment_loads_with_the_blocks_hydra_composes_into_its_runs():
             cfg = OmegaConf.to_container(compose("train", overrides=[f"experiment={name}", "run_dir=/r"]))
             assert isinstance(cfg, dict)
             block = scales.eval_block(name)
-            assert cfg.get("eval") == block and set(block) <= options, name
+            assert (cfg.get("eval") or {}) == block and set(block) <= options, name  # no block: none
             assert cfg.get("scale") == scales.experiment(name).get("scale"), name
     # Inherited: the settings of cpu_long and the paper's datasets evaluate as their parent does.
     assert scales.eval_block("cpu_long_short_tf_h256") == scales.eval_block("cpu_long")
@@ -46,7 +46,8 @@ def test_every_experiment_loads_with_the_blocks_hydra_composes_into_its_runs():
 
 
 def test_the_scales_are_the_experiments_with_a_scale_block():
-    assert scales.available() == ("cpu_long", "cpu_small", "paper", "smoke")
+    assert scales.available() == ("cpu_long", "cpu_small", "paper", "position_protocol", "smoke")
+    assert scales.load("position_protocol").protocol == "positions" and scales.load("cpu_small").protocol == "paper"
     smoke = scales.load("smoke")
     assert smoke.experiment == "smoke" and smoke.seeds == "0" and "model.hidden_size=16" in smoke.train
     assert smoke.evaluate == ("k=4", "n_conditions=6", "euler_k=4", "inception=false", "quality=false")
@@ -63,7 +64,9 @@ def test_the_scales_are_the_experiments_with_a_scale_block():
         "--quality-epochs",
         "5",
     )
-    with pytest.raises(ValueError, match="no scale 'cpu_long_short_tf'.*cpu_long, cpu_small, paper, smoke"):
+    with pytest.raises(
+        ValueError, match="no scale 'cpu_long_short_tf'.*cpu_long, cpu_small, paper, position_protocol, smoke"
+    ):
         scales.load("cpu_long_short_tf")  # a setting of cpu_long, not a scale of its own
 
 
@@ -181,6 +184,11 @@ def test_a_bad_scale_block_is_an_error_naming_its_file(tmp_path):
     assert scales.load("base", conf).seeds == "1,2" and scales.load("base", conf).train == ("a=1",)
     write("typo", "scale: {seed: 1}\n")
     with pytest.raises(ValueError, match=r"typo.yaml: unknown key\(s\) \['seed'\] in `scale:`"):
+        scales.load("typo", conf)
+    write("typo", "scale: {protocol: pose}\n")
+    with pytest.raises(
+        ValueError, match=r"typo.yaml: `scale.protocol: pose`; expected one of \['paper', 'positions'\]"
+    ):
         scales.load("typo", conf)
     write("typo", "eval: {k: [1, 2]}\n")
     with pytest.raises(ValueError, match=r"typo.yaml: `eval.k` must be a plain value"):

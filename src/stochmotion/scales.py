@@ -13,6 +13,8 @@ Beside the training options that train.py composes, an experiment file may hold 
       train: []             # train.py overrides of every run of the scale
       curves_train: []      # train.py overrides of the runs with Fig. 5-6 curves
       curves: {}            # python -m stochmotion.evaluation.curves options, e.g. {k: 50, quality_n: 500}
+      protocol: paper       # how its runs are evaluated: the paper's (evaluate.py) or the
+                            # position protocol's (positions: python -m stochmotion.evaluation.positions)
 
 Both are saved with the rest of the config in every run's config.yaml and are inert for training
 (train.py instantiates only the data, model, callbacks, loggers and trainer). `python evaluate.py
@@ -42,7 +44,8 @@ from stochmotion.project import project_root
 
 EXPERIMENT, EVALUATORS = "experiment", "evaluators"  # conf/ folders: the scales, the evaluators' sizes
 EVAL_KEY, SCALE_KEY = "eval", "scale"
-SCALE_FIELDS = ("seeds", "settings", "extra_settings", "train", "curves_train", "curves")
+SCALE_FIELDS = ("seeds", "settings", "extra_settings", "train", "curves_train", "curves", "protocol")
+PROTOCOLS = ("paper", "positions")  # `scale.protocol`: SPEC 4.1-4.3 and 5, or SPEC 4.4
 # Keys of conf/evaluate.yaml that belong to one evaluation, not to a scale.
 NOT_SCALE_OPTIONS = frozenset(
     {"defaults", "hydra", "run_dir", "checkpoint", "data_source", "overwrite", "scale", "baseline"}
@@ -64,6 +67,7 @@ class Scale:
     settings: tuple[str, ...] = ()
     # Further experiments of the scale, trained only when `--settings` names them.
     extra_settings: tuple[str, ...] = ()
+    protocol: str = "paper"  # one of PROTOCOLS: how the reproduction evaluates and reports its runs
 
     @property
     def experiment(self) -> str:
@@ -116,11 +120,15 @@ def load(name: str, conf: str | os.PathLike | None = None) -> Scale:
     if not isinstance(curves, Mapping) or not all(isinstance(v, Scalar) for v in curves.values()):
         raise ValueError(f"{path}: `scale.curves` must map options to values, got {curves!r}")
     seeds = block.get("seeds", [0])
+    protocol = block.get("protocol", "paper")
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"{path}: `scale.protocol: {protocol}`; expected one of {list(PROTOCOLS)}")
     return Scale(
         name=name,
         seeds=",".join(str(s) for s in seeds) if isinstance(seeds, list) else str(seeds),
         evaluate=tuple(override(key, value) for key, value in eval_block(name, folder).items()),
         curves=tuple(part for key, value in curves.items() for part in (f"--{key.replace('_', '-')}", str(value))),
+        protocol=protocol,
         **strings,
     )
 

@@ -86,7 +86,8 @@ def true_futures(data: MotionDataModule) -> torch.Tensor:
 
 
 def expected(data: MotionDataModule, offsets: tuple[int, ...]) -> dict[str, dict[str, float]]:
-    """The five metrics of `Replay`, per window in numpy from the flat 48-vectors, then both means."""
+    """The metrics of `Replay` in numpy from the flat 48-vectors: the five per window, then both
+    means; CMD per action from the frames' mean joint displacement, weighted by the windows' share."""
     release, windows = data.load_release(), data.test_windows()
     W, T = len(windows), positions.N_PREDICTED
     both = positions.window_positions(release, windows).reshape(W, -1, 48).astype(np.float64)
@@ -94,7 +95,8 @@ def expected(data: MotionDataModule, offsets: tuple[int, ...]) -> dict[str, dict
     sets = [np.flatnonzero(np.linalg.norm(last - last[i], axis=1) < 0.5) for i in range(W)]
     initial = positions.last_observed_orientations(release, windows)
     futures = true_futures(data)
-    per_window = {name: np.zeros(W) for name in evaluation.METRICS}
+    per_window = {name: np.zeros(W) for name in evaluation.METRICS if name != "cmd"}
+    motion = np.zeros((W, T - 1))  # each window's mean over its K samples of the frame motion
     for i in range(W):
         quat = futures[[(i + o) % W for o in offsets]].double()  # (K, 100, J, 4)
         samples = positions.protocol_positions(quat, initial=initial[i]).numpy().reshape(len(offsets), T, 48)
@@ -107,11 +109,28 @@ def expected(data: MotionDataModule, offsets: tuple[int, ...]) -> dict[str, dict
         per_window["ade"][i], per_window["fde"][i] = own.mean(1).min(), own[:, -1].min()
         per_window["mmade"][i] = errors.mean(2).min(1).mean()
         per_window["mmfde"][i] = errors[:, :, -1].min(1).mean()
+        steps = np.diff(samples.reshape(len(offsets), T, 16, 3), axis=1)
+        motion[i] = np.linalg.norm(steps, axis=-1).mean(-1).mean(0)
+    true_motion = np.linalg.norm(np.diff(truth.reshape(W, T, 16, 3), axis=1), axis=-1).mean(-1)  # (W, T-1)
+    actions = np.array([release.actions.index(w.sequence.rsplit("_", 1)[0]) for w in windows])
     neighboured = np.array([len(s) > 1 for s in sets])
     assert neighboured.any() and not neighboured.all(), "the miniature has windows with and without neighbours"
+    assert len(set(actions)) > 1, "the miniature has windows of more than one action"
+
+    def cmd(chosen: np.ndarray) -> float:
+        total = 0.0
+        for action in set(actions[chosen]):
+            members = chosen & (actions == action)
+            gap = np.abs(motion[members].mean(0) - true_motion[members].mean())
+            total += members.sum() / chosen.sum() * (gap * np.arange(T - 1, 0, -1)).sum()
+        return total
+
     return {
-        "all": {name: float(v.mean()) for name, v in per_window.items()},
-        "with_neighbours": {name: float(v[neighboured].mean()) for name, v in per_window.items()},
+        "all": {**{name: float(v.mean()) for name, v in per_window.items()}, "cmd": cmd(np.ones(W, bool))},
+        "with_neighbours": {
+            **{name: float(v[neighboured].mean()) for name, v in per_window.items()},
+            "cmd": cmd(neighboured),
+        },
     }
 
 
@@ -146,14 +165,30 @@ def test_a_perfect_predictor_s_mm_errors_are_the_other_futures_distances(data):
     assert result["metrics"]["all"]["apd"] == 0.0
 
 
-def test_a_deterministic_baseline_gives_k_equal_samples(data):
-    one = evaluation.evaluate_positions(BaselinePredictor(ZeroVelocity()), data, k=1)
-    many = evaluation.evaluate_positions(BaselinePredictor(ZeroVelocity()), data, k=5, chunk=2)
+@pytest.mark.parametrize("space", ["positions", "quaternions"])
+def test_a_deterministic_baseline_gives_k_equal_samples(data, space):
+    one = evaluation.evaluate_positions(BaselinePredictor(ZeroVelocity(), space), data, k=1)
+    many = evaluation.evaluate_positions(BaselinePredictor(ZeroVelocity(), space), data, k=5, chunk=2)
     assert many["metrics"]["all"]["apd"] == 0.0 and many["metrics"]["with_neighbours"]["apd"] == 0.0
+    assert many["space"] == space
     for subset in evaluation.SUBSETS:
         for name in ("ade", "fde", "mmade", "mmfde"):
             assert many["metrics"][subset][name] == pytest.approx(one["metrics"][subset][name], rel=1e-12)
             assert many["metrics"][subset][name] > 0
+
+
+def test_zero_velocity_in_positions_holds_the_last_observed_48_vector(data):
+    """The literature's zero velocity: every future frame the last observed 48-vector, so its ADE
+    is the mean distance of the true future's frames to that vector (numpy, from the positions)."""
+    release, windows = data.load_release(), data.test_windows()
+    both = positions.window_positions(release, windows).reshape(len(windows), -1, 48).astype(np.float64)
+    held = np.linalg.norm(both[:, 25:] - both[:, 24:25], axis=-1)  # (W, 100)
+    result = evaluation.evaluate_positions(BaselinePredictor(ZeroVelocity(), "positions"), data, k=2)
+    assert result["metrics"]["all"]["ade"] == pytest.approx(held.mean(), rel=1e-6)
+    assert result["metrics"]["all"]["fde"] == pytest.approx(held[:, -1].mean(), rel=1e-6)
+    # The quaternions' copy repeats the last root increment: its body turns, so its errors differ.
+    turning = evaluation.evaluate_positions(BaselinePredictor(ZeroVelocity(), "quaternions"), data, k=1)
+    assert turning["metrics"]["all"]["ade"] != pytest.approx(result["metrics"]["all"]["ade"], rel=1e-3)
 
 
 def test_the_command_records_the_baseline_s_metrics(source, tmp_path, capsys):

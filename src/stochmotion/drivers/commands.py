@@ -1,5 +1,6 @@
 """Every command line the drivers run: train.py (a sweep's multirun, one run, a resumed run),
-evaluate.py (a run, a baseline), the Fig. 5-6 curves and the report.
+evaluate.py (a run, a baseline), the position protocol's evaluation (a run, a baseline), the
+Fig. 5-6 curves and the reports.
 
 A scale (stochmotion.scales) gives each command its options: `scale.train` (and `curves_train`
 for runs with curves) to train.py, the `eval:` block (`scale.evaluate`) to evaluate.py,
@@ -16,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from stochmotion.project import project_root
 from stochmotion.scales import Scale, quoted
+from stochmotion.training.rundir import POSITIONS_FILE
 
 if TYPE_CHECKING:  # for the annotation only: the sweep driver imports this module
     from stochmotion.drivers.sweeps import Sweep
@@ -107,6 +109,21 @@ def baseline_command(
     )
 
 
+def positions_command(run_dir: Path) -> list[str]:
+    """A run of the position protocol evaluated into RUN/position_protocol.json (SPEC 4.4)."""
+    return python(
+        "-m", "stochmotion.evaluation.positions", "--run", str(run_dir), "--out", str(run_dir / POSITIONS_FILE)
+    )
+
+
+def positions_baseline_command(baseline: str, out_dir: Path, source: str | None = None) -> list[str]:
+    """A baseline on the position protocol's 48-vectors, into OUT/position_protocol.json."""
+    where = ["--source", source] if source else []
+    return python(
+        "-m", "stochmotion.evaluation.positions", "--baseline", baseline, *where, "--out", str(out_dir / POSITIONS_FILE)
+    )
+
+
 def curves_command(run_dirs: Sequence[Path], scale: Scale) -> list[str]:
     """The Quality of every periodic checkpoint of the runs (Fig. 6), beside their training curves."""
     return python("-m", "stochmotion.evaluation.curves", "--quality", *scale.curves, *map(str, run_dirs))
@@ -115,3 +132,8 @@ def curves_command(run_dirs: Sequence[Path], scale: Scale) -> list[str]:
 def reports_command(runs: Sequence[Path], out: Path, options: Sequence[str] = ()) -> list[str]:
     """The tables and figures of the results below `runs`, replacing those in `out`."""
     return python("-m", "stochmotion.reports", "--runs", *map(str, runs), "--out", str(out), "--force", *options)
+
+
+def positions_reports_command(records: Path, out: Path) -> list[str]:
+    """The position protocol's table and figure from the records below `records`, into `out`."""
+    return python("-m", "stochmotion.reports.positions", "--records", str(records), "--out", str(out))

@@ -37,6 +37,14 @@ and per step (command, exit status, wall time), across all invocations; from it
 machine and the wall times per dataset, method and step.
 
 `--scale smoke` swaps the cpu_small settings for seconds-long ones (tests of this machinery).
+
+The position protocol (SPEC 4.4; a scale with `protocol: positions`, `--scale position_protocol`):
+its one dataset, `h36m_positions`; each run evaluated by `python -m stochmotion.evaluation.positions`
+into `RUN/position_protocol.json`, zero velocity on the protocol's 48-vectors into
+`RUNS/h36m_positions/zero_velocity/`; the records archived into OUT/runs
+(`stochmotion.reports.archive.archive_positions`) and the table made from them
+(`python -m stochmotion.reports.positions`). It has no curves and no real-motion row (the true
+futures would score 0).
 """
 
 from __future__ import annotations
@@ -56,10 +64,14 @@ from pathlib import Path
 
 from stochmotion import methods as registry
 from stochmotion import scales
+from stochmotion.data.positions import DATASET as POSITIONS_DATASET
 from stochmotion.drivers.commands import (
     baseline_command,
     curves_command,
     evaluate_command,
+    positions_baseline_command,
+    positions_command,
+    positions_reports_command,
     python,
     reports_command,
     resume_command,
@@ -68,13 +80,15 @@ from stochmotion.drivers.commands import (
 from stochmotion.drivers.record import LOG_FILE, git_state, machine, step_entry, write_record
 from stochmotion.drivers.steps import run, thread_env
 from stochmotion.evaluation.curves import checkpoint_step, read_curves
-from stochmotion.reports.archive import archive
+from stochmotion.reports.archive import archive, archive_positions
 from stochmotion.reports.cli import main as reports_main
 from stochmotion.reports.discovery import ATTEMPT, training_status
+from stochmotion.reports.positions import main as positions_main
 from stochmotion.scales import Scale, quoted
-from stochmotion.training.rundir import CURVES_FILE
+from stochmotion.training.rundir import CURVES_FILE, POSITIONS_FILE
 
-DATASETS = ("h36m", "cmu")
+DATASETS = ("h36m", "cmu")  # the paper protocol's
+POSITION_BASELINES = ("zero_velocity",)  # the position protocol's reference rows
 TABLES, CURVE_FIGURES = ("table1", "table2", "table3"), ("fig5", "fig6")
 
 
@@ -83,9 +97,14 @@ def trained_methods() -> tuple[str, ...]:
     return registry.schemes(TABLES)
 
 
-def baselines() -> tuple[str, ...]:
-    """The baselines of conf/baseline, each evaluated once per dataset."""
-    return registry.baselines()
+def baselines(scale: Scale | None = None) -> tuple[str, ...]:
+    """The baselines of conf/baseline, each evaluated once per dataset (the position protocol: zero velocity)."""
+    return POSITION_BASELINES if scale is not None and scale.protocol == "positions" else registry.baselines()
+
+
+def datasets(scale: Scale) -> tuple[str, ...]:
+    """The datasets a scale's `--dataset all` reproduces."""
+    return (POSITIONS_DATASET,) if scale.protocol == "positions" else DATASETS
 
 
 ARCHIVE = "runs"  # OUT/runs: the evaluated runs' small files, committed with the report
@@ -153,8 +172,20 @@ class Reproduction:
     def source_overrides(self, dataset: str) -> list[str]:
         return [f"data.source={quoted(self.sources[dataset])}"] if dataset in self.sources else []
 
+    @property
+    def on_positions(self) -> bool:
+        return self.scale.protocol == "positions"
+
     def baseline(self, dataset: str, baseline: str) -> None:
         out = baseline_dir(self.runs, dataset, baseline)
+        if self.on_positions:
+            if (out / POSITIONS_FILE).is_file():
+                print(f"= {out}: evaluated already")
+                return
+            self.step(
+                "baseline", dataset, baseline, positions_baseline_command(baseline, out, self.sources.get(dataset))
+            )
+            return
         if (out / "metrics.json").is_file():
             print(f"= {out}: evaluated already")
             return
@@ -207,8 +238,11 @@ class Reproduction:
     def evaluate(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
         seed = self.seed if seed is None else seed
         directory = self.run_dir(dataset, method, setting, seed)
-        if (directory / "eval" / "metrics.json").is_file():
+        if (directory / (POSITIONS_FILE if self.on_positions else "eval/metrics.json")).is_file():
             print(f"= {directory}: evaluated already")
+            return
+        if self.on_positions:
+            self.step("evaluate", dataset, self.label(method, setting, seed), positions_command(directory))
             return
         overrides = [*self.eval_args, *(["overwrite=true"] if (directory / "eval" / "samples.npz").exists() else [])]
         label = self.label(method, setting, seed)
@@ -233,7 +267,7 @@ class Reproduction:
             self.quality_curves(dataset, method, setting, seed)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
-        for baseline in () if self.train_only else baselines():
+        for baseline in () if self.train_only else baselines(self.scale):
             self.baseline(dataset, baseline)
         # Seed-major: the first seed of every method finishes before the next seed starts.
         runs = [(setting, method, seed) for seed in self.seeds for setting in self.settings() for method in methods]
@@ -257,14 +291,18 @@ class Reproduction:
         tables from the archive and the runs together: runs archived by earlier invocations, on
         other machines, stand in the tables beside today's."""
         if not self.dry_run:
-            archive(self.runs, self.out / ARCHIVE)
+            (archive_positions if self.on_positions else archive)(self.runs, self.out / ARCHIVE)
         # its own folder, regenerated at every part
-        command = reports_command([self.out / ARCHIVE, self.runs], self.out, self.report_args)
+        if self.on_positions:
+            command = positions_reports_command(self.out / ARCHIVE, self.out)
+        else:
+            command = reports_command([self.out / ARCHIVE, self.runs], self.out, self.report_args)
         print("+ " + shlex.join(command), flush=True)
         if self.dry_run:
             return
         started = time.time()
-        returncode = reports_main(command[3:])  # in this process: the arguments after `python -m stochmotion.reports`
+        # in this process: the arguments after `python -m <module>`
+        returncode = (positions_main if self.on_positions else reports_main)(command[3:])
         self.log(**step_entry("report", "", "", command, returncode, time.time() - started, started))
 
 
@@ -281,7 +319,9 @@ def main(argv: list[str] | None = None) -> int:
         choices=scales.available(),
         help="an experiment with a `scale:` block (default cpu_small)",
     )
-    parser.add_argument("--dataset", default="all", choices=("all", *DATASETS))
+    parser.add_argument(
+        "--dataset", default="all", choices=("all", *DATASETS, POSITIONS_DATASET), help="default: the scale's datasets"
+    )
     known = trained_methods()
     variants = registry.ablations(TABLES)
     parser.add_argument(
@@ -368,7 +408,11 @@ def main(argv: list[str] | None = None) -> int:
         machine=machine(),
         scale=args.scale,
     )
-    for dataset in DATASETS if args.dataset == "all" else (args.dataset,):
+    chosen = datasets(scale) if args.dataset == "all" else (args.dataset,)
+    if set(chosen) - set(datasets(scale)):
+        print(f"error: --dataset {args.dataset} is not a dataset of the {scale.name} scale", file=sys.stderr)
+        return 2
+    for dataset in chosen:
         reproduction.dataset(dataset, methods)
     reports = not (args.dry_run or args.train_only)
     if reports:

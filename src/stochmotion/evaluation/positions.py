@@ -15,13 +15,18 @@ window's last observed frame) and scores them against the windows' true futures:
   48-vector is within 0.5 of its own, itself included: `multimodal_ground_truth`), min over K of
   its ADE / FDE, averaged over the set;
 
-each averaged over every window (HumanMAC, BeLFusion) and over the windows whose set holds more
-than themselves (GSPS's script). A deterministic method gives K equal futures, as the other
-evaluations sample it (zero velocity: APD 0); equal samples are converted once. Not yet the
-literature's zero velocity: `baselines/zero_velocity.py` repeats the last observed quaternions,
-the root's per-frame rotation increment among them, so its body keeps turning at the last
-observed rate, where the literature's holds the 48-vector still; no zero-velocity row of this
-protocol is committed until the baseline holds the root's increment at the identity here.
+plus CMD (`stochmotion.metrics.CMD`, over the 100 predicted frames, classes the windows'
+actions), each averaged over every window (HumanMAC, BeLFusion) and over the windows whose set
+holds more than themselves (GSPS's script). A deterministic method gives K equal futures, as the
+other evaluations sample it (zero velocity: APD 0); equal samples are converted once.
+
+A predictor reads the observed frames in one of two spaces (`Predictor.space`): a trained run
+its quaternions, whose positions come through forward kinematics, the root's orientation
+continued from the window's last observed frame; an untrained baseline (`--baseline`) by default
+the protocol's own 48-vectors, as the literature computes its zero velocity (the last observed
+48-vector held). `--space quaternions` gives a baseline the quaternions instead: zero velocity
+then repeats the last observed root increment (columns 3-5 of the release are the root's
+per-frame rotation), so its body keeps turning at the last observed rate.
 Windows go through in chunks, so no more than `chunk` windows' samples are held at once.
 """
 
@@ -41,11 +46,11 @@ from stochmotion import metrics as M
 from stochmotion.data import positions
 from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.data.position_facts import recorded, write_facts
-from stochmotion.evaluation.predictors import BaselinePredictor, Predictor, load_run
+from stochmotion.evaluation.predictors import SPACES, BaselinePredictor, Predictor, load_run
 from stochmotion.files import shown_in
 from stochmotion.methods import conf_dir, strip_report
 
-METRICS = ("apd", "ade", "fde", "mmade", "mmfde")
+METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd")
 SUBSETS = ("all", "with_neighbours")  # every window; those whose multimodal set holds another too
 #: the 17 rows of the metrics' position layout: the root's (zero) row, then the protocol's 16 joints
 LAYOUT_JOINTS = tuple(range(positions.N_VALUES // 3 + 1))
@@ -73,7 +78,7 @@ def sample_positions(samples: torch.Tensor, initial: torch.Tensor) -> torch.Tens
     return positions.protocol_positions(samples, initial=initial[:, None])
 
 
-def _metrics() -> dict:
+def _metrics(n_classes: int) -> dict:
     """A fresh metric of each name of `METRICS`, reading the layout of `with_root`."""
     joints = LAYOUT_JOINTS
     return {
@@ -82,14 +87,15 @@ def _metrics() -> dict:
         "fde": M.FDE(joints=joints),
         "mmade": M.MMADE(joints=joints),
         "mmfde": M.MMFDE(joints=joints),
+        "cmd": M.CMD(positions.N_PREDICTED, num_classes=n_classes, joints=joints),
     }
 
 
-def _merged(groups: list[dict]) -> dict:
+def _merged(groups: list[dict], n_classes: int) -> dict:
     """The metrics of disjoint groups of windows as one: each of the scored groups' states summed."""
     scored = [metrics for metrics in groups if metrics["ade"].update_called]
     if not scored:
-        return _metrics()
+        return _metrics(n_classes)
     total = {name: metric.clone() for name, metric in scored[0].items()}
     for metrics in scored[1:]:
         for name, metric in total.items():
@@ -97,8 +103,15 @@ def _merged(groups: list[dict]) -> dict:
     return total
 
 
+def _value(metric) -> float | None:
+    if not metric.update_called:
+        return None
+    value = metric.compute()
+    return float(value["cmd"] if isinstance(value, dict) else value)
+
+
 def _values(metrics: dict) -> dict[str, float | None]:
-    return {name: float(metric.compute()) if metric.update_called else None for name, metric in metrics.items()}
+    return {name: _value(metric) for name, metric in metrics.items()}
 
 
 def evaluate_positions(
@@ -116,23 +129,33 @@ def evaluate_positions(
     if not windows:
         raise ValueError(f"{datamodule.source}: the position protocol finds no test windows")
     multimodal = positions.multimodal_ground_truth(positions.last_observed_poses(release, windows))
-    futures = positions.window_positions(release, windows)[:, positions.N_OBSERVED :]  # (W, 100, 16, 3)
+    windowed = positions.window_positions(release, windows)  # (W, 125, 16, 3)
+    observed, futures = windowed[:, : positions.N_OBSERVED], windowed[:, positions.N_OBSERVED :]
     orientations = positions.last_observed_orientations(release, windows)  # (W, 3, 3)
     sizes = multimodal.sizes
+    n_classes = len(release.actions)  # CMD per action, weighted by its share of the windows
     # Each window is scored once, in one of two disjoint groups; "all" is their merged states.
-    groups = {"with_neighbours": _metrics(), "alone": _metrics()}
+    groups = {"with_neighbours": _metrics(n_classes), "alone": _metrics(n_classes)}
     torch.manual_seed(seed)
     with torch.no_grad():
         for batch in datamodule.test_dataloader():
             for part in torch.arange(len(batch["window"])).split(chunk):
                 index = batch["window"][part]  # (b,) window indices
-                samples = predictor.sample(batch["observed"][part], k, positions.N_PREDICTED)
+                if predictor.space == "positions":
+                    seen = torch.from_numpy(observed[index.numpy()])  # (b, 25, 16, 3)
+                else:
+                    seen = batch["observed"][part]  # (b, t, J, 4)
+                samples = predictor.sample(seen, k, positions.N_PREDICTED)
                 assert samples.shape[:3] == (len(index), k, positions.N_PREDICTED), (
                     f"{predictor.name} gave samples {tuple(samples.shape)} for {len(index)} windows, "
                     f"K = {k}, {positions.N_PREDICTED} frames"
                 )
-                pred = with_root(sample_positions(samples, orientations[index]))  # (b, K, 100, 17, 3)
+                if predictor.space == "positions":
+                    pred = with_root(samples)  # (b, K, 100, 17, 3)
+                else:
+                    pred = with_root(sample_positions(samples, orientations[index]))
                 truth = with_root(torch.from_numpy(futures[index.numpy()]))  # (b, 100, 17, 3)
+                actions = batch["action"][part]
                 neighboured = torch.from_numpy(sizes[index.numpy()] > 1)
                 for group, mask in (("with_neighbours", neighboured), ("alone", ~neighboured)):
                     if not mask.any():
@@ -144,15 +167,17 @@ def evaluate_positions(
                     metrics["fde"].update(pred[mask], truth[mask])
                     metrics["mmade"].update(pred[mask], sets)
                     metrics["mmfde"].update(pred[mask], sets)
+                    metrics["cmd"].update(pred[mask], truth[mask], actions[mask])
     return {
         "k": k,
         "seed": seed,
+        "space": predictor.space,
         "windows": {**positions.window_counts(windows), "all": len(windows)},
         "with_neighbours": multimodal.n_with_neighbours,
         "alone": multimodal.n_alone,
         "multimodal_set_size": float(sizes.mean()),
         "metrics": {
-            "all": _values(_merged(list(groups.values()))),
+            "all": _values(_merged(list(groups.values()), n_classes)),
             "with_neighbours": _values(groups["with_neighbours"]),
         },
     }
@@ -161,14 +186,22 @@ def evaluate_positions(
 # ----------------------------------------------------------------------------- command line
 
 
-def baseline_and_data(name: str, source: str, cache_dir: str | None = None) -> tuple[Predictor, MotionDataModule]:
-    """conf/baseline/<name>.yaml's baseline and the data module of conf/data/h36m_positions.yaml."""
-    overrides = [f"baseline={name}", f"data={positions.DATASET}", f"data.source={source}"]
+#: what a record's row predicts, by the space its predictor samples in (`Predictor.space`)
+REPRESENTATIONS = {"quaternions": "rotations through forward kinematics", "positions": "positions"}
+
+
+def baseline_and_data(
+    name: str, source: str | None = None, cache_dir: str | None = None, space: str = "positions"
+) -> tuple[Predictor, MotionDataModule]:
+    """conf/baseline/<name>.yaml's baseline, sampling in `space`, and the data module of
+    conf/data/h36m_positions.yaml (its `source` unless one is given)."""
+    overrides = [f"baseline={name}", f"data={positions.DATASET}"] + ([f"data.source={source}"] if source else [])
     if cache_dir:
         overrides.append(f"paths.cache_dir={cache_dir}")
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         cfg = compose(config_name="evaluate", overrides=overrides)
-    return BaselinePredictor(instantiate(strip_report(cfg.baseline))), instantiate(cfg.data, _convert_="all")
+    baseline = BaselinePredictor(instantiate(strip_report(cfg.baseline)), space)
+    return baseline, instantiate(cfg.data, _convert_="all")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -176,7 +209,15 @@ def main(argv: list[str] | None = None) -> int:
     method = parser.add_mutually_exclusive_group(required=True)
     method.add_argument("--baseline", help="an untrained baseline of conf/baseline/, e.g. zero_velocity")
     method.add_argument("--run", type=Path, help="a training run whose config has data=h36m_positions")
-    parser.add_argument("--source", help="the release (h3.6m.zip); a run's own data.source when omitted")
+    parser.add_argument(
+        "--source", help="the release (h3.6m.zip); when omitted, a run's own data.source or conf/data's"
+    )
+    parser.add_argument(
+        "--space",
+        default="positions",
+        choices=SPACES,
+        help="what a baseline reads and repeats: the protocol's 48-vectors (default, as the literature) or quaternions",
+    )
     parser.add_argument("--checkpoint-choice", default="last", choices=("last", "best"), help="a run's checkpoint")
     parser.add_argument("--cache-dir", default=None, help="where the prepared release is cached")
     parser.add_argument("--k", type=int, default=50, help="samples per window")
@@ -186,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     predictor: Predictor
     if args.run is not None:
-        trained, datamodule, _, _ = load_run(args.run, None, args.source, args.checkpoint_choice)
+        trained, datamodule, run_metrics, _ = load_run(args.run, None, args.source, args.checkpoint_choice)
         predictor = trained
         if args.cache_dir:
             datamodule.cache_dir = args.cache_dir
@@ -195,18 +236,22 @@ def main(argv: list[str] | None = None) -> int:
                 f"error: {args.run} was trained on data={datamodule.dataset}, not {positions.DATASET}", file=sys.stderr
             )
             return 1
-        provenance = {"run": str(args.run), "checkpoint": str(trained.checkpoint)}
-    elif args.source is None:
-        parser.error("--baseline needs --source (the release)")
+        provenance = {
+            "run": str(args.run),
+            "checkpoint": str(trained.checkpoint),
+            "training_seed": run_metrics.get("seed"),
+            "global_step": run_metrics.get("global_step"),
+        }
     else:
-        predictor, datamodule = baseline_and_data(args.baseline, args.source, args.cache_dir)
-        provenance = {}
+        predictor, datamodule = baseline_and_data(args.baseline, args.source, args.cache_dir, args.space)
+        provenance = {"training_seed": None}
     started = time.perf_counter()
     result = evaluate_positions(predictor, datamodule, k=args.k, chunk=args.chunk, seed=args.seed)
     words = ["python", "-m", "stochmotion.evaluation.positions", *(sys.argv[1:] if argv is None else argv)]
     record = recorded(
         {
             "method": predictor.name,
+            "representation": REPRESENTATIONS[predictor.space],
             **provenance,
             "source_sha256": datamodule.load_release().manifest["source_sha256"],
             **result,

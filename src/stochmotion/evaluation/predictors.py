@@ -24,6 +24,7 @@ from stochmotion.training.resume import load_run_config, method_name
 from stochmotion.training.rundir import CONFIG_FILE, METRICS_FILE
 
 CHECKPOINT_CHOICES = ("last", "best")
+SPACES = ("quaternions", "positions")  # what a predictor samples in (`Predictor.space`)
 
 
 class Predictor:
@@ -32,9 +33,12 @@ class Predictor:
     name: str = "method"
     samples_index_sets: bool = False
     kl_kind: str = "none"  # what its KL is (`stochmotion.conditioning.Conditioning.kl_kind`)
+    #: what `sample` reads and gives: "quaternions" (B, t, J, 4) -> (B, K, T, J, 4), or, for an
+    #: untrained baseline under the position protocol, "positions" (B, t, 16, 3) -> (B, K, T, 16, 3)
+    space: str = "quaternions"
 
     def sample(self, observed: torch.Tensor, k: int, steps: int, **options) -> torch.Tensor:
-        """(B, t, J, 4) -> (B, K, T, J, 4) unit quaternions."""
+        """(B, t, J, 4) -> (B, K, T, J, 4) unit quaternions (in `space`)."""
         raise NotImplementedError
 
     def initial_states(self, observed: torch.Tensor, k: int) -> torch.Tensor | None:
@@ -52,11 +56,14 @@ class Predictor:
 
 
 class BaselinePredictor(Predictor):
-    """An untrained baseline with `sample(observed, k, n_predicted)` (e.g. zero velocity)."""
+    """An untrained baseline with `sample(observed, k, n_predicted)` (e.g. zero velocity), in `space`."""
 
-    def __init__(self, baseline):
+    def __init__(self, baseline, space: str = "quaternions"):
+        if space not in SPACES:
+            raise ValueError(f"space={space!r}; expected one of {SPACES}")
         self.baseline = baseline
         self.name = baseline.name
+        self.space = space
 
     def sample(self, observed, k, steps, **options):
         return self.baseline.sample(observed, k, steps)

@@ -25,7 +25,7 @@ from stochmotion.evaluation.conditions import Conditions, build_conditions
 from stochmotion.evaluation.predictors import Predictor, sample_in_chunks
 from stochmotion.geometry import quat_to_release
 from stochmotion.network import MotionNetwork
-from stochmotion.skeleton import H36M_POSITION_JOINTS, Skeleton, in_frame_chunks
+from stochmotion.skeleton import H36M_POSITION_JOINTS, H36M_SKELETON, Skeleton, in_frame_chunks, skeleton_for
 
 EULER_FRAMES = max(EULER_HORIZON_FRAMES) + 1  # 25 predicted frames, up to 1000 ms
 
@@ -36,8 +36,10 @@ def positions(skeleton: Skeleton, quat: torch.Tensor, chunk: int = 4096) -> torc
 
 
 def position_joints(dataset: str, skeleton: Skeleton) -> tuple[int, ...]:
-    """Joints of the position metrics: H36M's 17-joint layout, or all joints on CMU (root 0 dropped)."""
-    return H36M_POSITION_JOINTS if dataset in ("h36m", "synthetic") else tuple(range(skeleton.n_joints))
+    """Joints of the position metrics: the 17-joint layout on Human3.6M's skeleton (its releases and
+    the synthetic data), every joint on CMU's (root 0 dropped)."""
+    on_h36m = skeleton_for(dataset) is H36M_SKELETON
+    return H36M_POSITION_JOINTS if on_h36m else tuple(range(skeleton.n_joints))
 
 
 def scalar(value) -> float:

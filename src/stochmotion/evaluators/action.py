@@ -133,13 +133,24 @@ class ActionClassifier(nn.Module):
         self.metadata = dict(metadata or {})
         self.network = HCN(n_joints, config.n_frames, len(self.classes), config)
 
-    def forward(self, motions: torch.Tensor) -> torch.Tensor:
-        """(N, T, J, 4) quaternions or (N, T, n_joints, 3) converted positions -> (N, C) logits."""
+    def _positions(self, motions: torch.Tensor) -> torch.Tensor:
+        """(N, T, J, 4) quaternions, converted by `inputs`, or (N, T, n_joints, 3) positions -> float32 positions."""
         if motions.shape[-1] == 4:
             if self.inputs is None:
                 raise ValueError("this classifier has no input conversion: give it positions (N, T, J, 3)")
             motions = self.inputs(motions)
-        return self.network(motions.float())
+        return motions.float()
+
+    def forward(self, motions: torch.Tensor) -> torch.Tensor:
+        """(N, T, J, 4) quaternions or (N, T, n_joints, 3) converted positions -> (N, C) logits."""
+        return self.network(self._positions(motions))
+
+    def features(self, motions: torch.Tensor) -> torch.Tensor:
+        """Motions as in `forward` -> (N, config.hidden): the penultimate layer (`HCN.features`), e.g. for a FID.
+
+        Call in eval mode for deterministic features (dropout off, BatchNorm's running statistics).
+        """
+        return self.network.features(self._positions(motions))
 
     @torch.no_grad()
     def predict_proba(self, motions: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:

@@ -1,13 +1,16 @@
-"""The learned evaluators' command line: `python -m stochmotion.evaluators {action,quality} ...`.
+"""The learned evaluators' command line: `python -m stochmotion.evaluators COMMAND ...`.
 
     python -m stochmotion.evaluators action --dataset h36m --source ../shared/data/h3.6m.zip
     python -m stochmotion.evaluators quality --generated ckpt1.pt ckpt2.pt --dataset h36m --out OUT
+    python -m stochmotion.evaluators position-action --source ../shared/data/h3.6m.zip
 
 `action` trains (or loads from the cache) a dataset's action classifier, for the Inception
 Score; `quality` trains the real-vs-generated classifier of one method (Quality = 1 - its
-held-out accuracy). `--scale NAME` takes the sizes of conf/evaluators/NAME.yaml (cpu, paper) in
-the checkout (run from the repository root, or set $STOCHMOTION_ROOT). Both print one `error:`
-line and exit 1 on bad input.
+held-out accuracy); `position-action` trains (or loads) the Human3.6M position protocol's
+action classifier, whose features give that protocol's FID. `--scale NAME` (action, quality)
+takes the sizes of conf/evaluators/NAME.yaml (cpu, paper) in the checkout (run from the
+repository root, or set $STOCHMOTION_ROOT); position-action's sizes are `PositionClassifierConfig`'s.
+All print one `error:` line and exit 1 on bad input.
 """
 
 from __future__ import annotations
@@ -22,12 +25,15 @@ from typing import Any
 import numpy as np
 import torch
 
+from stochmotion.data import positions
 from stochmotion.data.datamodule import MotionDataModule
+from stochmotion.data.prepare import load_release
 from stochmotion.data.readers import DataFormatError
 from stochmotion.data.sources import DataSourceError
 from stochmotion.evaluators.action import LABEL_SOURCES, ActionClassifierConfig, load_or_train
 from stochmotion.evaluators.common import METADATA_FILE, random_indices
 from stochmotion.evaluators.inputs import evaluator_input
+from stochmotion.evaluators.position_action import PositionClassifierConfig, load_or_train_position_classifier
 from stochmotion.evaluators.quality import (
     QualityClassifierConfig,
     concatenate_generated,
@@ -280,7 +286,67 @@ def quality_main(argv: list[str] | None = None) -> int:
     return 0
 
 
-COMMANDS = {"action": action_main, "quality": quality_main}
+def position_action_main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m stochmotion.evaluators position-action",
+        description="Train (or load from the cache) the Human3.6M position protocol's action classifier, "
+        "whose features give the protocol's FID, and print its held-out accuracy on the test windows' futures.",
+    )
+    parser.add_argument("--source", required=True, help="zip archive, unpacked folder or URL of the Human3.6M release")
+    parser.add_argument(
+        "--cache-dir",
+        default=default_cache_dir(),
+        help="default: $STOCHMOTION_CACHE or .cache/stochmotion",
+    )
+    defaults = PositionClassifierConfig()
+    parser.add_argument("--epochs", type=_positive, default=None, help=f"default {defaults.epochs}")
+    parser.add_argument(
+        "--train-clips", type=_positive, default=None, help=f"training clips (default {defaults.n_train_clips})"
+    )
+    parser.add_argument(
+        "--stride", type=_positive, default=None, help=f"frames between training clips (default {defaults.clip_stride})"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument(
+        "--threads",
+        type=_positive,
+        default=None,
+        help="torch CPU threads (1 is fastest on a busy machine)",
+    )
+    parser.add_argument("--retrain", action="store_true", help="train again and replace the cached classifier")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+
+    overrides = {
+        name: value
+        for name, value in (("epochs", args.epochs), ("n_train_clips", args.train_clips), ("clip_stride", args.stride))
+        if value is not None
+    }
+    try:
+        config = dataclasses.replace(defaults, **overrides)
+        release = load_release(positions.RELEASE, args.source, args.cache_dir, positions.SETTINGS)
+        classifier = load_or_train_position_classifier(
+            release, args.cache_dir, config, args.seed, args.retrain, args.device
+        )
+    except (ValueError, FileNotFoundError, DataFormatError, DataSourceError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    metadata = classifier.metadata
+    clips = metadata["clips"]
+    print(
+        f"held-out accuracy: {metadata['held_out_accuracy']:.4f} ({clips['held_out']['clips']} test futures, "
+        f"{len(metadata['classes'])} classes, {clips['train']['clips']} training clips, seed {metadata['seed']}, "
+        f"trained in {metadata['wall_time_s']:.0f} s)"
+    )
+    print(f"classifier: {metadata['directory']}")
+    print(f"metadata: {Path(metadata['directory']) / METADATA_FILE}")
+    return 0
+
+
+COMMANDS = {"action": action_main, "quality": quality_main, "position-action": position_action_main}
 
 
 def main(argv: list[str] | None = None) -> int:

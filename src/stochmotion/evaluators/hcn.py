@@ -89,7 +89,8 @@ class HCN(nn.Module):
         x = x.permute(0, 3, 2, 1)  # (N, J, T, c2): joints as channels, for co-occurrence
         return stream["cooccurrence"](x)  # (N, c4, T/4, c2/4)
 
-    def forward(self, positions: torch.Tensor) -> torch.Tensor:
+    def _fused_features(self, positions: torch.Tensor) -> torch.Tensor:
+        """(N, T, J, 3) -> (N, F): conv6's pooled, flattened output, what fc7 reads."""
         N, T, J, _ = positions.shape
         assert (T, J) == (self.n_frames, self.n_joints) and positions.shape[-1] == 3, (
             f"HCN: expected (N, {self.n_frames}, {self.n_joints}, 3), got {tuple(positions.shape)}"
@@ -100,7 +101,17 @@ class HCN(nn.Module):
         points = self._run_stream(self.position_stream, x)  # (N, c4, T/4, c2/4)
         motion = self._run_stream(self.motion_stream, velocity)  # (N, c4, T/4, c2/4)
         features = torch.cat((points, motion), dim=1)  # (N, 2 c4, T/4, c2/4)
-        return self.head(self.fused(features))  # (N, C)
+        return self.fused(features)  # (N, F)
+
+    def forward(self, positions: torch.Tensor) -> torch.Tensor:
+        return self.head(self._fused_features(positions))  # (N, C)
+
+    def features(self, positions: torch.Tensor) -> torch.Tensor:
+        """(N, T, J, 3) -> (N, hidden): the penultimate layer, fc7's activations after its ReLU.
+
+        In eval mode (dropout the identity) the logits are fc8 of them: `head[-1](features(x))`.
+        """
+        return self.head[:2](self._fused_features(positions))  # (N, hidden)
 
 
 def _pool() -> nn.MaxPool2d:

@@ -17,6 +17,10 @@ finished, stand in one table; the reproduction driver archives before it reports
 in the archive is replaced by a newer evaluation of the same run, never by a different run: a
 run directory whose config names another method, dataset or seed than the archived one is an
 error naming both.
+
+The position protocol's runs (SPEC 4.4) are archived by `archive_positions`: every folder below
+RUNS holding a `position_protocol.json` record (`python -m stochmotion.evaluation.positions`),
+with that record and, for a training run, the same small training files.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from omegaconf import OmegaConf
 
 from stochmotion.files import shown
 from stochmotion.reports.discovery import Result, collect
+from stochmotion.training.rundir import POSITIONS_FILE
 
 TRAINING_FILES = (
     "config.yaml",
@@ -53,22 +58,32 @@ def identity(run: Path) -> tuple | None:
     return cfg.get("method"), (cfg.get("data") or {}).get("dataset"), cfg.get("seed")
 
 
+def _check_same_run(target: Path, run: Path) -> None:
+    """An archived run is replaced by a newer evaluation of itself only, never by another run."""
+    if target.exists() and identity(target) not in (None, identity(run)):
+        raise ValueError(
+            f"{shown(target)} archives another run than {shown(run)} "
+            f"({identity(target)} against {identity(run)}); archive into another folder"
+        )
+
+
+def _copy(folder: Path, target: Path, names: tuple[str, ...]) -> list[Path]:
+    """The files `names` of `folder` that exist, copied to the same paths below `target`."""
+    copied = []
+    for name in names:
+        if (folder / name).is_file():
+            (target / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(folder / name, target / name)
+            copied.append(target / name)
+    return copied
+
+
 def archive_result(result: Result, runs: Path, out: Path) -> list[Path]:
     """Copy one result's small files below `out`, at its path relative to `runs`."""
     target = out / result.path.relative_to(runs)
-    if not result.baseline and target.exists() and identity(target) not in (None, identity(result.path)):
-        raise ValueError(
-            f"{shown(target)} archives another run than {shown(result.path)} "
-            f"({identity(target)} against {identity(result.path)}); archive into another folder"
-        )
-    copied = []
-    for name in BASELINE_FILES if result.baseline else TRAINING_FILES:
-        source = result.path / name
-        if source.is_file():
-            (target / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(source, target / name)
-            copied.append(target / name)
-    return copied
+    if not result.baseline:
+        _check_same_run(target, result.path)
+    return _copy(result.path, target, BASELINE_FILES if result.baseline else TRAINING_FILES)
 
 
 def archive(runs: Path, out: Path) -> list[Path]:
@@ -79,6 +94,21 @@ def archive(runs: Path, out: Path) -> list[Path]:
     for result in collect(runs):
         if result.status == "ok" and out not in result.path.parents and result.path != out:
             written += archive_result(result, runs, out)
+    return written
+
+
+def archive_positions(runs: Path, out: Path) -> list[Path]:
+    """Archive every position-protocol record below `runs` into `out`, with its run's small files."""
+    runs, out = runs.resolve(), out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for record in sorted(runs.rglob(POSITIONS_FILE)):
+        folder = record.parent
+        if out in folder.parents or folder == out:
+            continue
+        target = out / folder.relative_to(runs)
+        _check_same_run(target, folder)
+        written += _copy(folder, target, (POSITIONS_FILE, *TRAINING_FILES))
     return written
 
 

@@ -36,6 +36,7 @@ FAILURE_FILE = "failure.json"
 LAST_CHECKPOINT = Path("checkpoints") / "last.ckpt"
 LOG_FILE = Path("csv") / "metrics.csv"
 CURVES_FILE = "curves.csv"  # Fig. 5-6 of the periodic checkpoints (`stochmotion.evaluation.curves`)
+POSITIONS_FILE = "position_protocol.json"  # the position protocol's record (`stochmotion.evaluation.positions`)
 # What a training run writes into its directory (and `overwrite=true` removes), beside
 # Hydra's .hydra/ and train.log; eval/ holds results of the model it replaces.
 RUN_ENTRIES = (CONFIG_FILE, METRICS_FILE, FAILURE_FILE, "checkpoints", "csv", "tensorboard", "wandb", "eval", "resumed")
