@@ -20,6 +20,7 @@ from stochmotion.metrics.displacement import (
 from stochmotion.metrics.diversity import APD, Diversity, LatentDiversity
 from stochmotion.metrics.elbo import ELBO
 from stochmotion.metrics.euler_error import EulerAngleError
+from stochmotion.metrics.fid import FrechetDistance, frechet_distance
 from stochmotion.metrics.learned import ConditionalInceptionScore, Quality
 from stochmotion.metrics.noise_weights import noise_weight_ratio
 from stochmotion.metrics.synthetic_modes import ModeCoverage, mode_labels
@@ -33,11 +34,13 @@ __all__ = [
     "ELBO",
     "EulerAngleError",
     "FDE",
+    "FrechetDistance",
     "LatentDiversity",
     "MMADE",
     "MMFDE",
     "ModeCoverage",
     "Quality",
+    "frechet_distance",
     "mean_pairwise_distance",
     "mode_labels",
     "multimodal_futures",
