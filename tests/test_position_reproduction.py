@@ -18,9 +18,11 @@ from stochmotion.drivers.record import read_log
 from stochmotion.training.rundir import POSITIONS_FILE
 
 ROOT = Path(__file__).resolve().parents[1]
-# S1 trains, S5 validates (the miniature's own split), S9 and S11 test: 5 or 6 windows each.
+# S1 trains (two actions, for the FID's classifier), S5 validates (the miniature's own split),
+# S9 and S11 test: 5 or 6 windows each.
 FILES = {
     "S1/walking_1.txt": (400, 1),
+    "S1/eating_1.txt": (300, 5),
     "S5/walking_1.txt": (300, 2),
     "S9/walking_1.txt": (250, 3),
     "S11/eating_1.txt": (275, 4),
@@ -73,6 +75,7 @@ def test_the_position_protocol_trains_evaluates_archives_and_tables_every_run(re
     zero = json.loads((baseline / POSITIONS_FILE).read_text())
     assert zero["representation"] == "positions" and zero["training_seed"] is None
     assert zero["metrics"]["all"]["apd"] == 0.0
+    assert record["metrics"]["all"]["fid"] > 0 and zero["fid_classifier"] == record["fid_classifier"]  # one classifier
     # The archive keeps the records and the runs' small files, never a checkpoint.
     archived = out / reproduce.ARCHIVE / "h36m_positions"
     assert json.loads((archived / "none-seed0" / POSITIONS_FILE).read_text()) == record

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.linalg
 import torch
 from conftest import H36M_CONSTANT, release_rows, write_release
 
@@ -16,6 +17,8 @@ from stochmotion.data import positions
 from stochmotion.data.datamodule import MotionDataModule, release_rows_to_quat
 from stochmotion.evaluation import positions as evaluation
 from stochmotion.evaluation.predictors import BaselinePredictor, Predictor
+from stochmotion.evaluators.action import ActionClassifier, ActionClassifierConfig
+from stochmotion.evaluators.position_action import position_features
 
 CHECKOUT = Path(__file__).resolve().parents[2]
 # Test sequences of 250 to 290 frames: 5 or 6 windows each; S1 trains, so the release has both splits.
@@ -95,7 +98,7 @@ def expected(data: MotionDataModule, offsets: tuple[int, ...]) -> dict[str, dict
     sets = [np.flatnonzero(np.linalg.norm(last - last[i], axis=1) < 0.5) for i in range(W)]
     initial = positions.last_observed_orientations(release, windows)
     futures = true_futures(data)
-    per_window = {name: np.zeros(W) for name in evaluation.METRICS if name != "cmd"}
+    per_window = {name: np.zeros(W) for name in ("apd", "ade", "fde", "mmade", "mmfde")}
     motion = np.zeros((W, T - 1))  # each window's mean over its K samples of the frame motion
     for i in range(W):
         quat = futures[[(i + o) % W for o in offsets]].double()  # (K, 100, J, 4)
@@ -139,7 +142,8 @@ def test_the_metrics_are_those_computed_independently(data, offsets):
     result = evaluation.evaluate_positions(Replay(true_futures(data), offsets), data, k=len(offsets), chunk=3)
     truth = expected(data, offsets)
     for subset in evaluation.SUBSETS:
-        for name in evaluation.METRICS:
+        assert result["metrics"][subset]["fid"] is None  # no classifier given
+        for name in set(evaluation.METRICS) - {"fid"}:
             assert result["metrics"][subset][name] == pytest.approx(truth[subset][name], rel=1e-6, abs=1e-9), (
                 subset,
                 name,
@@ -149,6 +153,35 @@ def test_the_metrics_are_those_computed_independently(data, offsets):
     windows = data.test_windows()
     assert result["windows"] == {**positions.window_counts(windows), "all": len(windows)}
     assert result["with_neighbours"] + result["alone"] == len(windows) and result["k"] == len(offsets)
+
+
+def test_the_fid_compares_the_classifier_features_of_the_true_futures_and_of_every_sample(data):
+    """An untrained classifier's features (deterministic in eval mode) against scipy's FID."""
+    torch.manual_seed(0)
+    config = ActionClassifierConfig(n_frames=100, channels=(4, 8, 4, 8, 8, 16), hidden=6)
+    classifier = ActionClassifier(config, ("walking", "eating"), n_joints=16).eval()
+    offsets = (0, 3, 7)
+    result = evaluation.evaluate_positions(
+        Replay(true_futures(data), offsets), data, k=3, chunk=2, classifier=classifier
+    )
+    release, windows = data.load_release(), data.test_windows()
+    truth = torch.from_numpy(positions.window_positions(release, windows)[:, 25:]).double()  # (W, 100, 16, 3)
+    initial = positions.last_observed_orientations(release, windows)
+    futures, W = true_futures(data).double(), len(windows)
+    samples = torch.cat(
+        [positions.protocol_positions(futures[[(i + o) % W for o in offsets]], initial=initial[i]) for i in range(W)]
+    )  # (W K, 100, 16, 3)
+
+    def fid(real: np.ndarray, fake: np.ndarray) -> float:
+        mu1, mu2, s1, s2 = real.mean(0), fake.mean(0), np.cov(real, rowvar=False), np.cov(fake, rowvar=False)
+        return float(((mu1 - mu2) ** 2).sum() + np.trace(s1 + s2 - 2 * scipy.linalg.sqrtm(s1 @ s2).real))
+
+    real, fake = (position_features(classifier, x.float()).double().numpy() for x in (truth, samples))
+    assert result["metrics"]["all"]["fid"] == pytest.approx(fid(real, fake), rel=1e-4, abs=1e-6)
+    assert result["metrics"]["all"]["fid"] > 0  # the samples are other windows' futures
+    assert (
+        evaluation.evaluate_positions(Replay(true_futures(data), offsets), data, k=3)["metrics"]["all"]["fid"] is None
+    )
 
 
 def test_a_perfect_predictor_s_mm_errors_are_the_other_futures_distances(data):
@@ -193,7 +226,17 @@ def test_zero_velocity_in_positions_holds_the_last_observed_48_vector(data):
 
 def test_the_command_records_the_baseline_s_metrics(source, tmp_path, capsys):
     out = tmp_path / "zero_velocity.json"
-    argv = ["--baseline", "zero_velocity", "--source", str(source), "--cache-dir", str(tmp_path), "--k", "3"]
+    argv = [
+        "--baseline",
+        "zero_velocity",
+        "--source",
+        str(source),
+        "--cache-dir",
+        str(tmp_path),
+        "--k",
+        "3",
+        "--no-fid",
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert evaluation.main([*argv, "--out", str(out)]) == 0
@@ -211,7 +254,7 @@ def test_the_command_evaluates_a_run_of_the_protocol_only(data, tmp_path, monkey
     replay.checkpoint = tmp_path / "last.ckpt"  # type: ignore[attr-defined]
     monkeypatch.setattr(evaluation, "load_run", lambda run, checkpoint, source, choice: (replay, data, {}, []))
     out = tmp_path / "run.json"
-    assert evaluation.main(["--run", str(tmp_path), "--k", "2", "--out", str(out)]) == 0
+    assert evaluation.main(["--run", str(tmp_path), "--k", "2", "--no-fid", "--out", str(out)]) == 0
     record = json.loads(out.read_text())
     assert record["run"] == str(tmp_path) and record["method"] == "replay"
     assert record["metrics"]["all"]["ade"] < 1e-4

@@ -16,7 +16,10 @@ window's last observed frame) and scores them against the windows' true futures:
   its ADE / FDE, averaged over the set;
 
 plus CMD (`stochmotion.metrics.CMD`, over the 100 predicted frames, classes the windows'
-actions), each averaged over every window (HumanMAC, BeLFusion) and over the windows whose set
+actions) and FID (`stochmotion.metrics.FrechetDistance` between the features of the windows'
+true futures and of all their samples, from our action classifier of the protocol's positions,
+`stochmotion.evaluators.position_action`; not comparable with BeLFusion's, which reads its own
+classifier), each averaged over every window (HumanMAC, BeLFusion) and over the windows whose set
 holds more than themselves (GSPS's script). A deterministic method gives K equal futures, as the
 other evaluations sample it (zero velocity: APD 0); equal samples are converted once.
 
@@ -47,10 +50,12 @@ from stochmotion.data import positions
 from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.data.position_facts import recorded, write_facts
 from stochmotion.evaluation.predictors import SPACES, BaselinePredictor, Predictor, load_run
+from stochmotion.evaluators.action import ActionClassifier
+from stochmotion.evaluators.position_action import load_or_train_position_classifier, position_features
 from stochmotion.files import shown_in
 from stochmotion.methods import conf_dir, strip_report
 
-METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd")
+METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd", "fid")
 SUBSETS = ("all", "with_neighbours")  # every window; those whose multimodal set holds another too
 #: the 17 rows of the metrics' position layout: the root's (zero) row, then the protocol's 16 joints
 LAYOUT_JOINTS = tuple(range(positions.N_VALUES // 3 + 1))
@@ -78,8 +83,8 @@ def sample_positions(samples: torch.Tensor, initial: torch.Tensor) -> torch.Tens
     return positions.protocol_positions(samples, initial=initial[:, None])
 
 
-def _metrics(n_classes: int) -> dict:
-    """A fresh metric of each name of `METRICS`, reading the layout of `with_root`."""
+def _metrics(n_classes: int, n_features: int) -> dict:
+    """A fresh metric of each name of `METRICS`, reading the layout of `with_root` (FID: features)."""
     joints = LAYOUT_JOINTS
     return {
         "apd": M.APD(joints=joints),
@@ -88,14 +93,13 @@ def _metrics(n_classes: int) -> dict:
         "mmade": M.MMADE(joints=joints),
         "mmfde": M.MMFDE(joints=joints),
         "cmd": M.CMD(positions.N_PREDICTED, num_classes=n_classes, joints=joints),
+        "fid": M.FrechetDistance(n_features),
     }
 
 
-def _merged(groups: list[dict], n_classes: int) -> dict:
+def _merged(groups: list[dict]) -> dict:
     """The metrics of disjoint groups of windows as one: each of the scored groups' states summed."""
     scored = [metrics for metrics in groups if metrics["ade"].update_called]
-    if not scored:
-        return _metrics(n_classes)
     total = {name: metric.clone() for name, metric in scored[0].items()}
     for metrics in scored[1:]:
         for name, metric in total.items():
@@ -115,12 +119,19 @@ def _values(metrics: dict) -> dict[str, float | None]:
 
 
 def evaluate_positions(
-    predictor: Predictor, datamodule: MotionDataModule, k: int = 50, chunk: int = 16, seed: int = 0
+    predictor: Predictor,
+    datamodule: MotionDataModule,
+    k: int = 50,
+    chunk: int = 16,
+    seed: int = 0,
+    classifier: ActionClassifier | None = None,
 ) -> dict:
-    """APD, ADE, FDE, MMADE and MMFDE of `predictor` over every test window of `datamodule`.
+    """APD, ADE, FDE, MMADE, MMFDE, CMD and FID of `predictor` over every test window of `datamodule`.
 
     The data module is the position protocol's (`data=h36m_positions`); the predictor maps
-    observed quaternions (B, t, J, 4) to K futures (B, K, 100, J, 4). Returns {"k", "seed",
+    observed quaternions (B, t, J, 4) to K futures (B, K, 100, J, 4), or positions to positions
+    (`Predictor.space`). `classifier`: the FID's (`load_or_train_position_classifier`); without
+    one the FID is None. Returns {"k", "seed", "space",
     "windows": counts per subject, "all", "with_neighbours", "alone", "multimodal_set_size":
     mean, "metrics": {"all": {...}, "with_neighbours": {...}}}, metres.
     """
@@ -134,8 +145,9 @@ def evaluate_positions(
     orientations = positions.last_observed_orientations(release, windows)  # (W, 3, 3)
     sizes = multimodal.sizes
     n_classes = len(release.actions)  # CMD per action, weighted by its share of the windows
+    n_features = classifier.config.hidden if classifier is not None else 1
     # Each window is scored once, in one of two disjoint groups; "all" is their merged states.
-    groups = {"with_neighbours": _metrics(n_classes), "alone": _metrics(n_classes)}
+    groups = {"with_neighbours": _metrics(n_classes, n_features), "alone": _metrics(n_classes, n_features)}
     torch.manual_seed(seed)
     with torch.no_grad():
         for batch in datamodule.test_dataloader():
@@ -168,6 +180,10 @@ def evaluate_positions(
                     metrics["mmade"].update(pred[mask], sets)
                     metrics["mmfde"].update(pred[mask], sets)
                     metrics["cmd"].update(pred[mask], truth[mask], actions[mask])
+                    if classifier is not None:
+                        metrics["fid"].update(position_features(classifier, truth[mask][..., 1:, :]), real=True)
+                        generated = pred[mask][..., 1:, :].flatten(0, 1)  # (b K, 100, 16, 3), the root row dropped
+                        metrics["fid"].update(position_features(classifier, generated), real=False)
     return {
         "k": k,
         "seed": seed,
@@ -177,7 +193,7 @@ def evaluate_positions(
         "alone": multimodal.n_alone,
         "multimodal_set_size": float(sizes.mean()),
         "metrics": {
-            "all": _values(_merged(list(groups.values()), n_classes)),
+            "all": _values(_merged(list(groups.values()))),
             "with_neighbours": _values(groups["with_neighbours"]),
         },
     }
@@ -223,6 +239,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--k", type=int, default=50, help="samples per window")
     parser.add_argument("--chunk", type=int, default=16, help="windows sampled at once, each with its K samples")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--no-fid",
+        action="store_true",
+        help="skip the FID (and the action classifier it reads, trained once and cached)",
+    )
     parser.add_argument("--out", type=Path, required=True, help="the JSON file to write")
     args = parser.parse_args(argv)
     predictor: Predictor
@@ -246,7 +267,13 @@ def main(argv: list[str] | None = None) -> int:
         predictor, datamodule = baseline_and_data(args.baseline, args.source, args.cache_dir, args.space)
         provenance = {"training_seed": None}
     started = time.perf_counter()
-    result = evaluate_positions(predictor, datamodule, k=args.k, chunk=args.chunk, seed=args.seed)
+    classifier = None
+    if not args.no_fid:  # cached beside the prepared release (<cache_dir>/evaluators/)
+        classifier = load_or_train_position_classifier(datamodule.load_release(), datamodule.cache_dir)
+        provenance["fid_classifier"] = {
+            key: classifier.metadata.get(key) for key in ("directory", "held_out_accuracy", "seed")
+        }
+    result = evaluate_positions(predictor, datamodule, args.k, args.chunk, args.seed, classifier)
     words = ["python", "-m", "stochmotion.evaluation.positions", *(sys.argv[1:] if argv is None else argv)]
     record = recorded(
         {

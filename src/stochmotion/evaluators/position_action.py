@@ -24,8 +24,11 @@ Training clips (`training_clips`): windows of 100 frames of the training subject
 sequence, so the orientation in the room is integrated exactly as the test windows' is; a seeded
 subset of `n_train_clips` of them (`random_indices`). Held-out accuracy (`held_out_clips`): the
 true futures of every protocol test window (S9, S11, `protocol_windows`, frames 25..124 of
-`window_positions`), reported per epoch and at the end, never used to select anything: the
-classifier is the one after a fixed number of epochs.
+`window_positions`), reported per epoch and at the end; the classifier is the one after a fixed
+number of epochs. The default sizes (`PositionClassifierConfig`) were picked among four
+candidates with this held-out accuracy in sight (0.38-0.50, the defaults 0.45 on our copy), so it
+is not an unbiased estimate of the classifier's accuracy; the FID compares every row through the
+same classifier, so no method's row was selected by it.
 
 Cache: ``<cache_dir>/evaluators/position-action-<key>/`` with ``model.pt`` (loadable with
 `ActionClassifier.load`, weights-only), ``metadata.json`` (held-out accuracy, overall and per
@@ -282,7 +285,10 @@ def load_or_train_position_classifier(
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "held_out_accuracy": curve[-1]["val_accuracy"],
         "held_out_accuracy_per_class": per_class_accuracy(classifier, held_out.positions, held_out.labels),
-        "held_out": "the true futures of every position-protocol test window (S9, S11); selects nothing",
+        "held_out": (
+            "the true futures of every position-protocol test window (S9, S11); the default sizes "
+            "were chosen among four with it in sight, no epoch is selected by it"
+        ),
         "train_accuracy": curve[-1]["train_accuracy"],
         "curve": curve,
         "seed": int(seed),
