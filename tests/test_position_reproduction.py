@@ -87,6 +87,9 @@ def test_the_position_protocol_trains_evaluates_archives_and_tables_every_run(re
     assert float(rows["none"]["all/ade"]) == pytest.approx(record["metrics"]["all"]["ade"], abs=5e-4)
     assert float(rows["zero_velocity"]["all/fde"]) == pytest.approx(zero["metrics"]["all"]["fde"], abs=5e-4)
     assert (out / "fig_apd_ade.png").stat().st_size > 0 and (out / "REPRODUCTION.md").is_file()
+    # The samples figure from the runs' own samples, which stay beside them (poses: not archived).
+    assert (out / "fig_samples.png").stat().st_size > 0 and (run / "position_samples.npz").is_file()
+    assert not list((out / reproduce.ARCHIVE).rglob("*.npz"))
 
     # Done already: the second invocation only reports.
     again = run_script(["-m", "stochmotion.drivers.reproduce", *args], cwd=ROOT, env=env)

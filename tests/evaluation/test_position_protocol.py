@@ -160,7 +160,11 @@ def test_the_fid_compares_the_classifier_features_of_the_true_futures_and_of_eve
     torch.manual_seed(0)
     config = ActionClassifierConfig(n_frames=100, channels=(4, 8, 4, 8, 8, 16), hidden=6)
     classifier = ActionClassifier(config, ("walking", "eating"), n_joints=16).eval()
-    offsets = (0, 3, 7)
+    for offsets in ((0, 3, 7), (2, 2, 2)):  # K different samples; K equal ones, embedded once
+        check_fid(data, classifier, offsets)
+
+
+def check_fid(data: MotionDataModule, classifier: ActionClassifier, offsets: tuple[int, ...]) -> None:
     result = evaluation.evaluate_positions(
         Replay(true_futures(data), offsets), data, k=3, chunk=2, classifier=classifier
     )
@@ -247,6 +251,13 @@ def test_the_command_records_the_baseline_s_metrics(source, tmp_path, capsys):
     assert set(record["metrics"]) == set(evaluation.SUBSETS)
     assert set(record["metrics"]["all"]) == set(evaluation.METRICS)
     assert str(out) in capsys.readouterr().out
+    # Beside it, for the samples figure: the kept windows' observed, true and sampled positions.
+    kept = np.load(record["samples_file"])
+    assert Path(record["samples_file"]) == (tmp_path / evaluation.SAMPLES_FILE).resolve()
+    n = len(evaluation.kept_windows(record["windows"]["all"]))
+    assert kept["samples"].shape == (n, 3, 100, 16, 3) and kept["truth"].shape == (n, 100, 16, 3)
+    np.testing.assert_allclose(kept["samples"], np.broadcast_to(kept["observed"][:, None, -1:], kept["samples"].shape))
+    assert len(set(kept["windows"].tolist())) == n
 
 
 def test_the_command_evaluates_a_run_of_the_protocol_only(data, tmp_path, monkeypatch, capsys):

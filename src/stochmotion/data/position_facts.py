@@ -23,6 +23,7 @@ from stochmotion.data import positions
 from stochmotion.data.prepare import PreparedRelease
 from stochmotion.data.releases import release_layout
 from stochmotion.drivers.record import git_state, machine
+from stochmotion.files import write_text_atomically
 
 #: the protocol's test windows on the complete release, per subject (literature/position_protocol.md)
 COMPLETE_RELEASE_WINDOWS = {"S9": 3041, "S11": 2127}  # 5168 in all
@@ -172,7 +173,7 @@ def recorded(facts: dict, command: str) -> dict:
 
 
 def write_facts(record: dict, path: str | Path) -> Path:
+    """The record as JSON, written atomically: a reader sees it whole or not at all."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=1) + "\n")
-    return path
+    return write_text_atomically(path, json.dumps(record, indent=1) + "\n")

@@ -41,9 +41,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from tqdm.auto import tqdm
 
 from stochmotion import metrics as M
 from stochmotion.data import positions
@@ -52,11 +54,13 @@ from stochmotion.data.position_facts import recorded, write_facts
 from stochmotion.evaluation.predictors import SPACES, BaselinePredictor, Predictor, load_run
 from stochmotion.evaluators.action import ActionClassifier
 from stochmotion.evaluators.position_action import load_or_train_position_classifier, position_features
-from stochmotion.files import shown_in
+from stochmotion.files import atomic_path, shown_in
 from stochmotion.methods import conf_dir, strip_report
 
 METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd", "fid")
 SUBSETS = ("all", "with_neighbours")  # every window; those whose multimodal set holds another too
+KEPT_WINDOWS, KEPT_SAMPLES = 4, 5  # the samples figure's windows and samples per window
+SAMPLES_FILE = "position_samples.npz"  # beside a record: the kept samples (poses: never archived)
 #: the 17 rows of the metrics' position layout: the root's (zero) row, then the protocol's 16 joints
 LAYOUT_JOINTS = tuple(range(positions.N_VALUES // 3 + 1))
 
@@ -118,6 +122,30 @@ def _values(metrics: dict) -> dict[str, float | None]:
     return {name: _value(metric) for name, metric in metrics.items()}
 
 
+def _update(metrics: dict, pred, truth, sets, actions, classifier: ActionClassifier | None) -> None:
+    """One group's metrics updated with b windows: pred (b, K, 100, 17, 3), truth (b, 100, 17, 3),
+    sets their multimodal futures, actions (b,)."""
+    metrics["apd"].update(pred)
+    metrics["ade"].update(pred, truth)
+    metrics["fde"].update(pred, truth)
+    metrics["mmade"].update(pred, sets)
+    metrics["mmfde"].update(pred, sets)
+    metrics["cmd"].update(pred, truth, actions)
+    if classifier is not None:  # the features of the 16 joints, the root's zero row dropped
+        metrics["fid"].update(position_features(classifier, truth[..., 1:, :]), real=True)
+        k = pred.shape[1]
+        if torch.equal(pred, pred[:, :1].expand_as(pred)):  # K equal samples: each embedded once
+            generated = position_features(classifier, pred[:, 0, ..., 1:, :]).repeat_interleave(k, dim=0)
+        else:
+            generated = position_features(classifier, pred[..., 1:, :].flatten(0, 1))
+        metrics["fid"].update(generated, real=False)
+
+
+def kept_windows(n_windows: int, n: int = KEPT_WINDOWS) -> list[int]:
+    """The windows whose samples `evaluate_positions` keeps for the samples figure: n spread evenly."""
+    return sorted(set(np.linspace(0, n_windows - 1, min(n, n_windows)).round().astype(int).tolist()))
+
+
 def evaluate_positions(
     predictor: Predictor,
     datamodule: MotionDataModule,
@@ -133,7 +161,9 @@ def evaluate_positions(
     (`Predictor.space`). `classifier`: the FID's (`load_or_train_position_classifier`); without
     one the FID is None. Returns {"k", "seed", "space",
     "windows": counts per subject, "all", "with_neighbours", "alone", "multimodal_set_size":
-    mean, "metrics": {"all": {...}, "with_neighbours": {...}}}, metres.
+    mean, "metrics": {"all": {...}, "with_neighbours": {...}}, "samples": the `kept_windows`'
+    observed, true and first `KEPT_SAMPLES` sampled positions (float32 arrays, for the figure;
+    not part of the record)}, metres.
     """
     release = datamodule.load_release()
     windows = datamodule.test_windows()
@@ -148,9 +178,10 @@ def evaluate_positions(
     n_features = classifier.config.hidden if classifier is not None else 1
     # Each window is scored once, in one of two disjoint groups; "all" is their merged states.
     groups = {"with_neighbours": _metrics(n_classes, n_features), "alone": _metrics(n_classes, n_features)}
+    kept, kept_samples = kept_windows(len(windows)), {}
     torch.manual_seed(seed)
     with torch.no_grad():
-        for batch in datamodule.test_dataloader():
+        for batch in tqdm(datamodule.test_dataloader(), desc=f"{predictor.name}: position protocol", unit="batch"):
             for part in torch.arange(len(batch["window"])).split(chunk):
                 index = batch["window"][part]  # (b,) window indices
                 if predictor.space == "positions":
@@ -167,23 +198,13 @@ def evaluate_positions(
                 else:
                     pred = with_root(sample_positions(samples, orientations[index]))
                 truth = with_root(torch.from_numpy(futures[index.numpy()]))  # (b, 100, 17, 3)
-                actions = batch["action"][part]
+                kept_samples |= {i: pred[j, :KEPT_SAMPLES, :, 1:] for j, i in enumerate(index.tolist()) if i in kept}
                 neighboured = torch.from_numpy(sizes[index.numpy()] > 1)
                 for group, mask in (("with_neighbours", neighboured), ("alone", ~neighboured)):
-                    if not mask.any():
-                        continue
-                    sets = [with_root(torch.from_numpy(futures[multimodal.sets[i]])) for i in index[mask].tolist()]
-                    metrics = groups[group]
-                    metrics["apd"].update(pred[mask])
-                    metrics["ade"].update(pred[mask], truth[mask])
-                    metrics["fde"].update(pred[mask], truth[mask])
-                    metrics["mmade"].update(pred[mask], sets)
-                    metrics["mmfde"].update(pred[mask], sets)
-                    metrics["cmd"].update(pred[mask], truth[mask], actions[mask])
-                    if classifier is not None:
-                        metrics["fid"].update(position_features(classifier, truth[mask][..., 1:, :]), real=True)
-                        generated = pred[mask][..., 1:, :].flatten(0, 1)  # (b K, 100, 16, 3), the root row dropped
-                        metrics["fid"].update(position_features(classifier, generated), real=False)
+                    if mask.any():
+                        sets = [with_root(torch.from_numpy(futures[multimodal.sets[i]])) for i in index[mask].tolist()]
+                        actions = batch["action"][part][mask]
+                        _update(groups[group], pred[mask], truth[mask], sets, actions, classifier)
     return {
         "k": k,
         "seed": seed,
@@ -195,6 +216,12 @@ def evaluate_positions(
         "metrics": {
             "all": _values(_merged(list(groups.values()))),
             "with_neighbours": _values(groups["with_neighbours"]),
+        },
+        "samples": {
+            "observed": observed[kept],
+            "truth": futures[kept],
+            "samples": torch.stack([kept_samples[i] for i in kept]).float().numpy(),
+            "windows": np.array([f"{windows[i].key}@{windows[i].start}" for i in kept]),
         },
     }
 
@@ -274,6 +301,11 @@ def main(argv: list[str] | None = None) -> int:
             key: classifier.metadata.get(key) for key in ("directory", "held_out_accuracy", "seed")
         }
     result = evaluate_positions(predictor, datamodule, args.k, args.chunk, args.seed, classifier)
+    samples_file = args.out.parent / SAMPLES_FILE  # before the record, which marks the evaluation done
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(samples_file) as temporary:
+        with open(temporary, "wb") as stream:
+            np.savez(stream, **result.pop("samples"))
     words = ["python", "-m", "stochmotion.evaluation.positions", *(sys.argv[1:] if argv is None else argv)]
     record = recorded(
         {
@@ -282,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
             **provenance,
             "source_sha256": datamodule.load_release().manifest["source_sha256"],
             **result,
+            "samples_file": str(samples_file.resolve()),
             "wall_s": round(time.perf_counter() - started, 1),
         },
         shown_in(shlex.join(words)),

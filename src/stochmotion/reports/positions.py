@@ -38,6 +38,7 @@ from stochmotion.reports.cells import Cell, Row
 from stochmotion.reports.claims import LEVEL
 from stochmotion.reports.figures import save, wrap
 from stochmotion.reports.literature import read_literature
+from stochmotion.reports.position_samples import draw_position_samples
 from stochmotion.reports.render import latex_escape, number
 from stochmotion.training.rundir import POSITIONS_FILE
 
@@ -51,6 +52,7 @@ PUBLISHED_REPRESENTATION = "D3 positions"
 #: the methods DLow re-implemented, under its names, and our baselines they are
 SAME_AS = {"Pose-Knows (Walker)": "walker", "MT-VAE (Yan)": "yan", "HP-GAN (Barsoum)": "barsoum"}
 FILES = ("table.md", "table.csv", "table.tex", "fig_apd_ade.png")
+SAMPLES_FIGURE = "fig_samples.png"  # stochmotion.reports.position_samples
 
 
 class RecordError(ValueError):
@@ -404,16 +406,35 @@ def apd_ade_figure(table: PositionTable, path: Path) -> Path:
     return save(fig, path)
 
 
+def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
+    """(label, samples file) of the records whose kept samples are on this machine, one per method
+    and representation (its lowest training seed), in the table's order. The samples hold poses,
+    so they stay beside the runs and are never archived: on another machine there are none."""
+    chosen: dict[tuple, tuple] = {}
+    for record in records:
+        path = Path(record.get("samples_file") or "")
+        key = (methods.label(record["method"]), record.get("representation") or "")
+        seed = record.get("training_seed")
+        order = -1 if seed is None else int(seed)
+        if path.is_file() and (key not in chosen or order < chosen[key][0]):
+            chosen[key] = (order, path)
+    return [(f"{label}, {representation}", path) for (label, representation), (_, path) in sorted(chosen.items())]
+
+
 def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path, command: str) -> list[Path]:
-    """table.md, table.csv, table.tex and fig_apd_ade.png of `records` beside the published rows, in `out`."""
+    """table.md, table.csv, table.tex and fig_apd_ade.png of `records` beside the published rows, in
+    `out`, and fig_samples.png where the records' samples are on this machine (`samples_entries`;
+    otherwise an existing figure is kept)."""
     out.mkdir(parents=True, exist_ok=True)
     table = build(records, literature, command)
-    return [
+    written = [
         write_text_atomically(out / FILES[0], to_markdown(table)),
         to_csv(table, out / FILES[1]),
         write_text_atomically(out / FILES[2], to_latex(table)),
         apd_ade_figure(table, out / FILES[3]),
     ]
+    entries = samples_entries(records)
+    return written + ([draw_position_samples(entries, out / SAMPLES_FIGURE)] if entries else [])
 
 
 def main(argv: list[str] | None = None) -> int:
