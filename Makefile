@@ -28,6 +28,7 @@ REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
 .PHONY: install constraints train test data tables docs bench gpu-wheelhouse lint format clean
 .PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
+.PHONY: reproduce-positions
 
 # Pinned versions: constraints/py<X.Y>.txt holds the exact versions CI passed with for that Python;
 # `make install` uses it when it exists. LATEST=1 installs the newest versions pyproject.toml
@@ -79,10 +80,13 @@ data: $(STAMP)
 	$(PY) -m stochmotion.data prepare --dataset $(DATASET) --source $(SOURCE) --cache-dir $(CACHE)
 
 # Tables 1-3 (Markdown, LaTeX, CSV), the claims' verdicts, Figures 4-6 and the samples GIF from the runs
-# below RUNS; then the README's verdict blocks from the committed reports' claims.csv.
+# below RUNS; the position protocol's table and figures from its archived records (OUT/position_protocol/runs);
+# then the README's verdict blocks from the committed reports' claims.csv.
 # Existing reports in OUT are kept unless FORCE=1.
+POSITION_RECORDS := $(OUT)/position_protocol/runs
 tables: $(STAMP)
 	$(PY) -m stochmotion.reports --runs $(RUNS) --out $(OUT) $(if $(FORCE),--force) $(ARGS)
+	$(if $(wildcard $(POSITION_RECORDS)),$(PY) -m stochmotion.reports.positions --records $(POSITION_RECORDS) --out $(OUT)/position_protocol)
 	$(MAKE) --no-print-directory docs
 
 # make docs: the README's verdict blocks and the documents whose numbers come from generated files
@@ -114,6 +118,15 @@ reproduce-cpu-long: $(STAMP)
 	$(PY) -m stochmotion.drivers.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
 		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) $(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/cpu_long \
 		$(if $(SETTINGS),--settings $(SETTINGS) --out $(OUT)/cpu_long/$(SETTINGS),--out $(OUT)/cpu_long) $(ARGS)
+
+# make reproduce-positions [METHODS=mixmatch,yan] [SEEDS=0,1,2]: the position protocol (SPEC 4.4) of
+# DLow, GSPS, BeLFusion and HumanMAC: every scheme at 10K iterations, JOBS runs at a time (default 2),
+# each evaluated at K = 50 over every test window, zero velocity beside them; the table, the APD-ADE
+# figure and the samples into reports/position_protocol/. Resumable, like the others.
+reproduce-positions: $(STAMP)
+	$(PY) -m stochmotion.drivers.reproduce --scale position_protocol $(if $(METHODS),--methods $(METHODS)) \
+		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) $(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/position_protocol \
+		--out $(OUT)/position_protocol $(ARGS)
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out $(OUT)/bench.json

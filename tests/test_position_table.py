@@ -16,7 +16,7 @@ import pytest
 from scipy import stats
 
 from stochmotion.files import shown
-from stochmotion.reports import positions
+from stochmotion.reports import position_records, positions
 from stochmotion.reports.literature import read_literature
 from stochmotion.reports.render import latex_escape
 from stochmotion.training.rundir import POSITIONS_FILE
@@ -199,18 +199,18 @@ def test_a_malformed_record_is_named_and_no_record_is_an_error(tmp_path, capsys)
     bad = tmp_path / "bad"
     write(bad, "a_good.json", record("walker", 0, WALKER[0]))
     broken = write(bad, "broken.json", "{not json")
-    with pytest.raises(positions.RecordError, match=str(broken)):
-        positions.read_records(bad)
+    with pytest.raises(position_records.RecordError, match=str(broken)):
+        position_records.read_records(bad)
     assert positions.main(["--records", str(bad), "--out", str(tmp_path / "out")]) == 1
     assert str(broken) in capsys.readouterr().err
     broken.unlink()
     wrong = write(bad, "wrong.json", record("walker", 1, WALKER[1] | {"ade": "small"}))
-    with pytest.raises(positions.RecordError, match=rf"{wrong}.*metrics\.all\.ade"):
-        positions.read_records(bad)
+    with pytest.raises(position_records.RecordError, match=rf"{wrong}.*metrics\.all\.ade"):
+        position_records.read_records(bad)
     wrong.unlink()
     write(bad, "twice.json", record("walker", 0, WALKER[1]))
-    with pytest.raises(positions.RecordError, match=f"a_good/{POSITIONS_FILE}.*twice/{POSITIONS_FILE}"):
-        positions.our_rows(positions.read_records(bad))
+    with pytest.raises(position_records.RecordError, match=f"a_good/{POSITIONS_FILE}.*twice/{POSITIONS_FILE}"):
+        positions.our_rows(position_records.read_records(bad))
     empty = tmp_path / "empty"
     empty.mkdir()
     assert positions.main(["--records", str(empty), "--out", str(tmp_path / "out")]) == 1

@@ -1,4 +1,4 @@
-"""python -m stochmotion.evaluators {action,quality} ... (`stochmotion.evaluators.cli`)."""
+"""python -m stochmotion.evaluators {action,quality,position-action} ... (`stochmotion.evaluators.cli`)."""
 
 import sys
 

@@ -26,7 +26,9 @@ import argparse
 import csv
 import math
 import re
+import statistics
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,6 +88,20 @@ def read_claims(path: Path) -> list[Claim]:
         fields = {key: entry[key] for key in (*needed, "paper") if key in entry}
         claims.append(Claim(**{**fields, "column": str(entry["column"]), "groups": tuple(map(str, entry["groups"]))}))
     return claims
+
+
+def mean_interval(values: Sequence[float], level: float = LEVEL) -> tuple[float, float] | None:
+    """The Student-t interval (n - 1 degrees of freedom) of the mean of `values`; None for n < 2.
+
+    `welch` is the two-sample interval of a difference; this is its one-sample form.
+    """
+    if len(values) < 2:
+        return None
+    from scipy import stats
+
+    mean, n = statistics.fmean(values), len(values)
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * statistics.stdev(values) / math.sqrt(n)
+    return mean - half, mean + half
 
 
 def welch(a: list[float], b: list[float], level: float = LEVEL) -> tuple[float, float, float]:

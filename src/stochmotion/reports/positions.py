@@ -3,14 +3,15 @@
     python -m stochmotion.reports.positions --records reports/position_protocol/runs \
         --out reports/position_protocol
 
-`read_records` reads the records of `python -m stochmotion.evaluation.positions`: one
-`position_protocol.json` per run and per baseline, in the reproduction's archive. `our_rows`
-gives one row per (method, representation): each metric's mean over the training seeds, with n
-and, where n >= 2, the 95 % Student-t interval over seeds (`interval`). `published_rows` gives
-one row per published method of the `positions` table of reports/literature.csv, each number as
-printed with its status. `write_outputs` writes table.md, table.csv, table.tex and
-fig_apd_ade.png into the out folder, each naming the command that made it and the records'
-commands and machines.
+The records are those of `python -m stochmotion.evaluation.positions`, one `position_protocol.json`
+per run and per baseline in the reproduction's archive (`stochmotion.reports.position_records`).
+`our_rows` gives one row per (method, representation): each metric's mean over the training
+seeds, with n and, where n >= 2, the 95 % Student-t interval over seeds (`claims.mean_interval`).
+`published_rows` gives one row per published method of the `positions` table of
+reports/literature.csv, each number as printed with its status. `write_outputs` writes table.md,
+table.csv, table.tex and fig_apd_ade.png into the out folder, each naming the command that made
+it and the records' commands and machines, and fig_samples.png
+(`stochmotion.reports.position_samples`) where the runs' samples are on this machine.
 
 APD, ADE, FDE, MMADE and MMFDE are in metres (distances between the protocol's 48-vectors),
 averaged over every test window of a record ("all", as HumanMAC and BeLFusion score them).
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import statistics
 import sys
@@ -35,9 +35,17 @@ from stochmotion.data.position_facts import COMPLETE_RELEASE_WINDOWS
 from stochmotion.files import shown, write_text_atomically
 from stochmotion.project import default_literature
 from stochmotion.reports.cells import Cell, Row
-from stochmotion.reports.claims import LEVEL
+from stochmotion.reports.claims import LEVEL, mean_interval
 from stochmotion.reports.figures import save, wrap
 from stochmotion.reports.literature import read_literature
+from stochmotion.reports.position_records import (
+    RecordError,
+    machine_text,
+    read_records,
+    samples_entries,
+    seed_text,
+    source_line,
+)
 from stochmotion.reports.position_samples import draw_position_samples
 from stochmotion.reports.render import latex_escape, number
 from stochmotion.training.rundir import POSITIONS_FILE
@@ -55,10 +63,6 @@ FILES = ("table.md", "table.csv", "table.tex", "fig_apd_ade.png")
 SAMPLES_FIGURE = "fig_samples.png"  # stochmotion.reports.position_samples
 
 
-class RecordError(ValueError):
-    """A record that cannot be used; the message names its file."""
-
-
 @dataclass
 class PositionRow(Row):
     """A row of the table: ours (source "computed", cells over seeds) or published ("reported")."""
@@ -69,95 +73,10 @@ class PositionRow(Row):
     records: list[dict] = field(default_factory=list)
 
 
-def _problem(record: object) -> str | None:
-    """What makes a record unusable, or None."""
-    if not isinstance(record, dict):
-        return "not a JSON object"
-    if not isinstance(record.get("method"), str) or not record["method"]:
-        return 'no "method"'
-    metrics = record.get("metrics")
-    if not isinstance(metrics, dict) or not isinstance(metrics.get("all"), dict):
-        return 'no "metrics": {"all": {...}}'
-    for subset, values in metrics.items():
-        if values is not None and not isinstance(values, dict):
-            return f'"metrics.{subset}" is {values!r}, not an object of metrics'
-        for name, value in (values or {}).items():
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                return f'"metrics.{subset}.{name}" is {value!r}, not a number or null'
-    seed = record.get("training_seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        return f'"training_seed" is {seed!r}, not an integer or null'
-    windows = record.get("windows")
-    if windows is not None and not (isinstance(windows, dict) and isinstance(windows.get("all"), int)):
-        return f'"windows" is {windows!r}, not {{"all": <count>, ...}}'
-    return None
-
-
-def read_records(folder: Path) -> list[dict]:
-    """The records below `folder` (every `position_protocol.json`, by path: a run's or a baseline
-    folder's, as `stochmotion.reports.archive.archive_positions` keeps them), each with its file
-    as "path"; [] for none or no folder.
-
-    Raises RecordError, naming the file, for a record that is not JSON, lacks "method" or
-    "metrics.all", or holds a metric that is neither a number nor null.
-    """
-    records = []
-    for path in sorted(Path(folder).rglob(POSITIONS_FILE)):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise RecordError(f"{path}: not a readable JSON record ({error})") from error
-        problem = _problem(record)
-        if problem:
-            raise RecordError(f"{path}: {problem}")
-        records.append({**record, "path": Path(path)})
-    return records
-
-
-def interval(values: Sequence[float], level: float = LEVEL) -> tuple[float, float] | None:
-    """The Student-t interval (n - 1 degrees of freedom) of the mean of `values`; None for n < 2.
-
-    `claims.welch` is the two-sample interval of a difference; this is its one-sample form.
-    """
-    if len(values) < 2:
-        return None
-    from scipy import stats
-
-    mean, n = statistics.fmean(values), len(values)
-    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * statistics.stdev(values) / math.sqrt(n)
-    return mean - half, mean + half
-
-
 def half_width(cell: Cell) -> float | None:
     """Half the width of a cell's interval over seeds (its units); None below 2 seeds."""
-    ci = interval(cell.values)
+    ci = mean_interval(cell.values)
     return None if ci is None else (ci[1] - ci[0]) / 2
-
-
-def machine_text(machine: object) -> str:
-    """A record's "machine" in a few words: CPU (cores), GPU when named, torch."""
-    if not isinstance(machine, dict):
-        return str(machine) if machine else "machine not recorded"
-    cores = f" ({machine['cpu_count']} cores)" if machine.get("cpu_count") else ""
-    parts = [f"{machine.get('cpu') or machine.get('machine') or 'CPU not recorded'}{cores}"]
-    parts += [str(machine[k]) for k in ("gpu", "device") if machine.get(k)]
-    return ", ".join(parts + ([f"torch {machine['torch']}"] if machine.get("torch") else []))
-
-
-def seed_text(record: dict) -> str:
-    """A record's training seed: the number, "untrained" (null) or "seed not recorded" (absent)."""
-    if "training_seed" not in record:
-        return "seed not recorded"
-    return "untrained" if record["training_seed"] is None else str(record["training_seed"])
-
-
-def source_line(record: dict) -> str:
-    """How a record was made: its file, training seed, command, commit and machine."""
-    return (
-        f"`{shown(record['path'])}` (training seed: {seed_text(record)}): "
-        f"`{record.get('command') or 'command not recorded'}`, commit {record.get('commit') or '?'}, "
-        f"{machine_text(record.get('machine'))}"
-    )
 
 
 def seed_cell(pairs: Sequence[tuple[int | None, float]]) -> Cell:
@@ -350,7 +269,7 @@ CELL_FIELDS = ("", "/low", "/high", "/n", "/status", "/values", "/seeds")
 
 def cell_fields(key: str, cell: Cell) -> dict:
     """A cell's CSV fields: mean, interval, n, status, and each seed's value and seed (`;`-separated)."""
-    low, high = interval(cell.values) or (None, None)
+    low, high = mean_interval(cell.values) or (None, None)
     values, seeds = ";".join(map(repr, cell.values)), ";".join(map(str, cell.seeds))
     return dict(zip((key + s for s in CELL_FIELDS), (cell.mean, low, high, cell.n or None, cell.status, values, seeds)))
 
@@ -404,21 +323,6 @@ def apd_ade_figure(table: PositionTable, path: Path) -> Path:
     caption += [f"Not drawn (no APD or ADE): {', '.join(left_out)}."] if left_out else []
     fig.text(0.01, 0.0, "\n".join(wrap(c, 120) for c in caption), fontsize=6, va="top")
     return save(fig, path)
-
-
-def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
-    """(label, samples file) of the records whose kept samples are on this machine, one per method
-    and representation (its lowest training seed), in the table's order. The samples hold poses,
-    so they stay beside the runs and are never archived: on another machine there are none."""
-    chosen: dict[tuple, tuple] = {}
-    for record in records:
-        path = Path(record.get("samples_file") or "")
-        key = (methods.label(record["method"]), record.get("representation") or "")
-        seed = record.get("training_seed")
-        order = -1 if seed is None else int(seed)
-        if path.is_file() and (key not in chosen or order < chosen[key][0]):
-            chosen[key] = (order, path)
-    return [(f"{label}, {representation}", path) for (label, representation), (_, path) in sorted(chosen.items())]
 
 
 def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path, command: str) -> list[Path]:

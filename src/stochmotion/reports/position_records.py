@@ -1,0 +1,107 @@
+"""The position protocol's records (SPEC 4.4): what `python -m stochmotion.evaluation.positions`
+writes, one `position_protocol.json` per run and per baseline, read back for the table.
+
+`read_records` reads and checks them (a record that cannot be used is a `RecordError` naming
+its file); `seed_text`, `machine_text` and `source_line` say where a record came from;
+`samples_entries` finds the kept samples of the samples figure beside the live records.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from stochmotion import methods
+from stochmotion.files import shown
+from stochmotion.training.rundir import POSITIONS_FILE
+
+
+class RecordError(ValueError):
+    """A record that cannot be used; the message names its file."""
+
+
+def _problem(record: object) -> str | None:
+    """What makes a record unusable, or None."""
+    if not isinstance(record, dict):
+        return "not a JSON object"
+    if not isinstance(record.get("method"), str) or not record["method"]:
+        return 'no "method"'
+    metrics = record.get("metrics")
+    if not isinstance(metrics, dict) or not isinstance(metrics.get("all"), dict):
+        return 'no "metrics": {"all": {...}}'
+    for subset, values in metrics.items():
+        if values is not None and not isinstance(values, dict):
+            return f'"metrics.{subset}" is {values!r}, not an object of metrics'
+        for name, value in (values or {}).items():
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+                return f'"metrics.{subset}.{name}" is {value!r}, not a number or null'
+    seed = record.get("training_seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        return f'"training_seed" is {seed!r}, not an integer or null'
+    windows = record.get("windows")
+    if windows is not None and not (isinstance(windows, dict) and isinstance(windows.get("all"), int)):
+        return f'"windows" is {windows!r}, not {{"all": <count>, ...}}'
+    return None
+
+
+def read_records(folder: Path) -> list[dict]:
+    """The records below `folder` (every `position_protocol.json`, by path: a run's or a baseline
+    folder's, as `stochmotion.reports.archive.archive_positions` keeps them), each with its file
+    as "path"; [] for none or no folder.
+
+    Raises RecordError, naming the file, for a record that is not JSON, lacks "method" or
+    "metrics.all", or holds a metric that is neither a number nor null.
+    """
+    records = []
+    for path in sorted(Path(folder).rglob(POSITIONS_FILE)):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise RecordError(f"{path}: not a readable JSON record ({error})") from error
+        problem = _problem(record)
+        if problem:
+            raise RecordError(f"{path}: {problem}")
+        records.append({**record, "path": Path(path)})
+    return records
+
+
+def machine_text(machine: object) -> str:
+    """A record's "machine" in a few words: CPU (cores), GPU when named, torch."""
+    if not isinstance(machine, dict):
+        return str(machine) if machine else "machine not recorded"
+    cores = f" ({machine['cpu_count']} cores)" if machine.get("cpu_count") else ""
+    parts = [f"{machine.get('cpu') or machine.get('machine') or 'CPU not recorded'}{cores}"]
+    parts += [str(machine[k]) for k in ("gpu", "device") if machine.get(k)]
+    return ", ".join(parts + ([f"torch {machine['torch']}"] if machine.get("torch") else []))
+
+
+def seed_text(record: dict) -> str:
+    """A record's training seed: the number, "untrained" (null) or "seed not recorded" (absent)."""
+    if "training_seed" not in record:
+        return "seed not recorded"
+    return "untrained" if record["training_seed"] is None else str(record["training_seed"])
+
+
+def source_line(record: dict) -> str:
+    """How a record was made: its file, training seed, command, commit and machine."""
+    return (
+        f"`{shown(record['path'])}` (training seed: {seed_text(record)}): "
+        f"`{record.get('command') or 'command not recorded'}`, commit {record.get('commit') or '?'}, "
+        f"{machine_text(record.get('machine'))}"
+    )
+
+
+def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
+    """(label, samples file) of the records whose kept samples are on this machine, one per method
+    and representation (its lowest training seed), in the table's order. The samples hold poses,
+    so they stay beside the runs and are never archived: on another machine there are none."""
+    chosen: dict[tuple, tuple] = {}
+    for record in records:
+        path = Path(record.get("samples_file") or "")
+        key = (methods.label(record["method"]), record.get("representation") or "")
+        seed = record.get("training_seed")
+        order = -1 if seed is None else int(seed)
+        if path.is_file() and (key not in chosen or order < chosen[key][0]):
+            chosen[key] = (order, path)
+    return [(f"{label}, {representation}", path) for (label, representation), (_, path) in sorted(chosen.items())]
