@@ -26,8 +26,7 @@ forward kinematics run through torch.compile (`fast`). Every random draw is take
 the compiled graphs, so they give the eager results up to floating-point reassociation.
 """
 
-from collections.abc import Mapping
-from typing import NamedTuple
+from collections.abc import Callable, Mapping
 
 import hydra
 import torch
@@ -43,9 +42,21 @@ DECODE_CHUNK = 10  # the default of `decode_chunk`: decoder steps per compiled c
 RECOMPILE_LIMIT = 64  # graphs per compiled method (`MotionNetwork.fast`)
 
 
-class Samples(NamedTuple):
-    quaternions: Tensor  # (B, K, T, J, 4) local unit quaternions
-    positions: Tensor  # (B, K, T, J, 3) forward kinematics, metres, root at the origin
+class Samples:
+    """K futures per condition: `quaternions` (B, K, T, J, 4), local unit quaternions, and
+    `positions` (B, K, T, J, 3), their forward kinematics in metres with the root at the origin,
+    computed when first read (the evaluations that convert the quaternions themselves never pay
+    for it)."""
+
+    def __init__(self, quaternions: Tensor, kinematics: Callable[[Tensor], Tensor]):
+        self.quaternions = quaternions
+        self._kinematics, self._positions = kinematics, None
+
+    @property
+    def positions(self) -> Tensor:
+        if self._positions is None:
+            self._positions = self._kinematics(self.quaternions)
+        return self._positions
 
 
 class MotionNetwork(nn.Module):
@@ -306,7 +317,7 @@ class MotionNetwork(nn.Module):
         last = observed[:, -1:].expand(b, k, self.n_joints, 4).flatten(0, 1)  # (B K, J, 4)
         poses, _ = self.decode(h_z, last, steps)  # (B K, T, J, 4)
         quaternions = poses.view(b, k, steps, self.n_joints, 4)
-        return Samples(quaternions, self.fast("positions")(quaternions))
+        return Samples(quaternions, self.fast("positions"))
 
     def positions(self, quaternions: Tensor) -> Tensor:
         """Forward kinematics of local quaternions: (..., J, 4) -> (..., J, 3), root at the origin."""

@@ -38,6 +38,18 @@ def test_sample_shapes_and_unit_quaternions(name):
     assert set(model.noise_weight_norms()) >= {"noise", "condition", "ratio"}
 
 
+def test_the_samples_forward_kinematics_runs_when_first_read_and_once(monkeypatch):
+    model = make("mixmatch")
+    calls = []
+    original = model.positions
+    monkeypatch.setattr(model, "positions", lambda quat: calls.append(quat.shape) or original(quat))
+    samples = model.sample(poses(t), k=3)
+    assert calls == []  # an evaluation reading only the quaternions pays nothing for positions
+    first = samples.positions
+    assert samples.positions is first and calls == [(B, 3, T, J, 4)]
+    assert torch.allclose(first, model.skeleton.forward_kinematics(samples.quaternions))
+
+
 def test_sampling_is_vectorised_over_k():
     model = make("mixmatch")
     calls = []
