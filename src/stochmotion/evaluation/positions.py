@@ -298,7 +298,15 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_fid:  # cached beside the prepared release (<cache_dir>/evaluators/)
         classifier = load_or_train_position_classifier(datamodule.load_release(), datamodule.cache_dir)
         provenance["fid_classifier"] = {
-            key: classifier.metadata.get(key) for key in ("directory", "held_out_accuracy", "seed")
+            key: classifier.metadata.get(key)
+            for key in (
+                "directory",
+                "key",
+                "seed",
+                "held_out_accuracy",
+                "held_out_accuracy_per_class",
+                "train_accuracy",
+            )
         }
     result = evaluate_positions(predictor, datamodule, args.k, args.chunk, args.seed, classifier)
     samples_file = args.out.parent / SAMPLES_FILE  # before the record, which marks the evaluation done

@@ -152,7 +152,8 @@ def table_notes(records: Sequence[dict], literature: Sequence[dict]) -> list[str
             else "windows not recorded"
         )
         by_count.setdefault(text, []).append(shown(r["path"]))
-    windows = "; ".join(f"{text} ({len(files)} records)" for text, files in by_count.items())
+    plural = {True: "record", False: "records"}
+    windows = "; ".join(f"{text} ({len(files)} {plural[len(files) == 1]})" for text, files in by_count.items())
     ks = sorted({str(r.get("k", "not recorded")) for r in records})
     return [
         "Representation: our positions are the exponential-map release through forward kinematics on one "
