@@ -106,9 +106,10 @@ def test_makefile_targets_call_the_drivers():
     assert "-m stochmotion.drivers.reproduce --scale position_protocol --methods mixmatch,yan --jobs 2" in positions
     assert "--seeds 0,1,2 --runs runs/position_protocol --out reports/position_protocol" in positions
     # make tables: the position protocol's table from its archive, where one exists
-    assert "-m stochmotion.reports.positions --records reports/position_protocol/runs" in dry("tables") or not (
-        ROOT / "reports" / "position_protocol" / "runs"
-    ).is_dir()
+    assert (
+        "-m stochmotion.reports.positions --records reports/position_protocol/runs" in dry("tables")
+        or not (ROOT / "reports" / "position_protocol" / "runs").is_dir()
+    )
 
 
 def test_driver_prints_every_step_of_a_sweep(capsys, tmp_path):

@@ -243,9 +243,14 @@ def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]
                 f"**{v.verdict}** | {v.claim.paper} |"
             )
         lines.append("")
-    md, csv_path = out / "claims.md", out / "claims.csv"
+    md = out / "claims.md"
     write_text_atomically(md, "\n".join(lines))
-    with open(csv_path, "w", newline="") as stream:
+    return [md, write_claims_csv(verdicts, out / "claims.csv")]
+
+
+def write_claims_csv(verdicts: list[Verdict], path: Path) -> Path:
+    """claims.csv: a verdict a line (`FIELDS`, then difference, interval, verdict and the paper's numbers)."""
+    with open(path, "w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow([*FIELDS, "difference", "low", "high", "verdict", "paper"])
         for v in verdicts:
@@ -254,9 +259,15 @@ def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]
                 [c.id, v.setting, v.group, c.text, c.better, c.worse, c.column, c.table, len(v.better)]
                 + [len(v.worse), v.difference, v.low, v.high, v.verdict, c.paper]
             )
-    return [md, csv_path]
+    return path
 
 
+#: the README's columns: Table 1's datasets; the position protocol's every window and its metrics
+GROUP_LABELS = {
+    **DATASET_LABELS,
+    "all": "Human3.6M positions, every window",
+    **{metric: metric.upper() for metric in ("apd", "ade", "fde", "mmade", "mmfde")},
+}
 BLOCK = re.compile(r"(<!-- claims:(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /claims:(?P=dir) -->)", re.S)
 
 
@@ -267,9 +278,12 @@ def readme_cell(row: dict) -> str:
     numbers = number(float(row["difference"])) if row["difference"] else "no difference"
     if row["low"]:
         numbers += f" [{number(float(row['low']))}, {number(float(row['high']))}]"
-    seeds = (
-        "" if "seeds" in row["verdict"] else f", {row['n_better']} and {row['n_worse']} seeds"
-    )  # inconclusive (n seeds)
+    if "seed" in row["verdict"]:  # inconclusive (n and m seeds), within (n seeds): said already
+        seeds = ""
+    elif row["n_worse"] == "0":  # against a published number, which has no seeds
+        seeds = f", {row['n_better']} seeds"
+    else:
+        seeds = f", {row['n_better']} and {row['n_worse']} seeds"
     return f"**{row['verdict']}**: {numbers}{seeds}"
 
 
@@ -283,15 +297,15 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
         return f"No verdicts yet: `{path}` does not exist (`make tables`).\n"
     with open(path, newline="") as stream:
         rows = list(csv.DictReader(stream))
-    datasets = [d for d in DATASET_LABELS if any(r["group"] == d for r in rows)]
-    pooled = sorted({r["group"] for r in rows if r["group"] not in DATASET_LABELS})  # Tables 2-3: Human3.6M
+    datasets = [d for d in GROUP_LABELS if any(r["group"] == d for r in rows)]
+    pooled = sorted({r["group"] for r in rows if r["group"] not in GROUP_LABELS})  # Tables 2-3: Human3.6M
     claims: dict[tuple[str, str], dict[str, str]] = {}
     for row in rows:
-        column = row["group"] if row["group"] in DATASET_LABELS else "h36m"
+        column = row["group"] if row["group"] in GROUP_LABELS else "h36m"
         claims.setdefault((row["id"], row["setting"]), {"text": row["text"], "setting": row["setting"]})
         claims[(row["id"], row["setting"])][column] = readme_cell(row)
     lines = [
-        "| claim | setting | " + " | ".join(DATASET_LABELS[d] for d in datasets) + " |",
+        "| claim | setting | " + " | ".join(GROUP_LABELS[d] for d in datasets) + " |",
         "|---" * (len(datasets) + 2) + "|",
     ]
     for claim in claims.values():

@@ -10,7 +10,8 @@ seeds, with n and, where n >= 2, the 95 % Student-t interval over seeds (`claims
 `published_rows` gives one row per published method of the `positions` table of
 reports/literature.csv, each number as printed with its status. `write_outputs` writes table.md,
 table.csv, table.tex and fig_apd_ade.png into the out folder, each naming the command that made
-it and the records' commands and machines, and fig_samples.png
+it and the records' commands and machines, the verdicts (claims.md, claims.csv:
+`stochmotion.reports.position_claims`) and fig_samples.png
 (`stochmotion.reports.position_samples`) where the runs' samples are on this machine.
 
 APD, ADE, FDE, MMADE and MMFDE are in metres (distances between the protocol's 48-vectors),
@@ -38,6 +39,7 @@ from stochmotion.reports.cells import Cell, Row
 from stochmotion.reports.claims import LEVEL, mean_interval
 from stochmotion.reports.figures import save, wrap
 from stochmotion.reports.literature import read_literature
+from stochmotion.reports.position_claims import SAME_AS, position_verdicts, write_position_claims
 from stochmotion.reports.position_records import (
     RecordError,
     machine_text,
@@ -57,8 +59,6 @@ DIGITS = 3  # decimals of our numbers (the published keep theirs)
 DASH = "—"  # a metric without a number
 COMPLETE_WINDOWS = sum(COMPLETE_RELEASE_WINDOWS.values())  # 5168: the protocol's test windows
 PUBLISHED_REPRESENTATION = "D3 positions"
-#: the methods DLow re-implemented, under its names, and our baselines they are
-SAME_AS = {"Pose-Knows (Walker)": "walker", "MT-VAE (Yan)": "yan", "HP-GAN (Barsoum)": "barsoum"}
 FILES = ("table.md", "table.csv", "table.tex", "fig_apd_ade.png")
 SAMPLES_FIGURE = "fig_samples.png"  # stochmotion.reports.position_samples
 
@@ -338,6 +338,7 @@ def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path
         write_text_atomically(out / FILES[2], to_latex(table)),
         apd_ade_figure(table, out / FILES[3]),
     ]
+    written += write_position_claims(position_verdicts(table.rows), out, command)
     entries = samples_entries(records)
     return written + ([draw_position_samples(entries, out / SAMPLES_FIGURE)] if entries else [])
 
