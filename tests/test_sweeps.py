@@ -25,13 +25,14 @@ from scripts import run_script
 from stochmotion import scales
 from stochmotion.drivers import reproduce
 from stochmotion.drivers.commands import multirun_command as train_command
-from stochmotion.drivers.record import LOG_FILE, machine, read_log, write_record
+from stochmotion.drivers.record import LOG_FILE, read_log, write_record
 from stochmotion.drivers.sweeps import (
     available_sweeps,
     load_sweep,
     main,
     training_runs,
 )
+from stochmotion.project import machine
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ["WANDB_MODE"] = "disabled"

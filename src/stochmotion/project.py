@@ -3,12 +3,16 @@
 The package may be installed anywhere (editable or not), so nothing is found beside it.
 Commands that need the checkout (the sweeps, the reproduction, the quality sanity rows, the
 published rows of the tables) take it from `$STOCHMOTION_ROOT` or, by default, the working
-directory: run them from the repository root.
+directory: run them from the repository root. `git_state` and `machine` are what every record
+of the project says about how it was made (the reproduction's, the position protocol's, the
+quality sanity's).
 """
 
 from __future__ import annotations
 
 import os
+import platform
+import subprocess
 from pathlib import Path
 
 ROOT_VARIABLE = "STOCHMOTION_ROOT"
@@ -67,3 +71,40 @@ def versions() -> dict[str, str | None]:
         except PackageNotFoundError:
             found[package] = None
     return found
+
+
+# ------------------------------------------------------------------------------ the facts of a record
+
+
+def git_state() -> dict:
+    """The commit of the working tree, and the files that differ from it (changed or not yet added)."""
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", *args], cwd=project_root(()), capture_output=True, text=True)
+        return done.stdout if done.returncode == 0 else ""
+
+    # Porcelain lines are "XY path": the status columns may start with a space.
+    changed = [line[3:] for line in git("status", "--porcelain").splitlines() if line.strip()]
+    return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
+
+
+def machine() -> dict:
+    """CPU model, cores, memory and software versions of this machine."""
+    import torch
+
+    info = {
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "versions": versions(),
+    }
+    for path, key, field in (("/proc/cpuinfo", "cpu", "model name"), ("/proc/meminfo", "memory", "MemTotal")):
+        try:
+            line = next(x for x in Path(path).read_text().splitlines() if x.startswith(field))
+            info[key] = line.split(":", 1)[1].strip()
+        except (OSError, StopIteration):
+            info[key] = None
+    return info

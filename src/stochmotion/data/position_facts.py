@@ -22,8 +22,8 @@ import numpy as np
 from stochmotion.data import positions
 from stochmotion.data.prepare import PreparedRelease
 from stochmotion.data.releases import release_layout
-from stochmotion.drivers.record import git_state, machine
 from stochmotion.files import write_text_atomically
+from stochmotion.project import git_state, machine
 
 #: the protocol's test windows on the complete release, per subject (literature/position_protocol.md)
 COMPLETE_RELEASE_WINDOWS = {"S9": 3041, "S11": 2127}  # 5168 in all

@@ -4,64 +4,24 @@ the git commit, the machine).
 `RUNS/reproduction_log.jsonl` gets a line per invocation (its command, git state and machine)
 and per step (command, exit status, wall time), across all invocations; from it
 `OUT/reproduction.json` and `OUT/REPRODUCTION.md` give the exact commands, the git commit, the
-machine and the wall times per dataset, method and step. `git_state` and `machine` are the facts
-other records (stochmotion.drivers.sanity, stochmotion.evaluators.quality_features) keep too.
+machine and the wall times per dataset, method and step (`git_state` and `machine`:
+`stochmotion.project`, which every other record reads them from too).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import platform
 import shlex
-import subprocess
 import time
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
 from stochmotion.files import shown, shown_in
-from stochmotion.project import project_root, versions
+from stochmotion.project import project_root
 
 LOG_FILE = "reproduction_log.jsonl"
 STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
-
-# ------------------------------------------------------------------------------ facts
-
-
-def git_state() -> dict:
-    """The commit of the working tree, and the files that differ from it (changed or not yet added)."""
-
-    def git(*args: str) -> str:
-        done = subprocess.run(["git", *args], cwd=project_root(()), capture_output=True, text=True)
-        return done.stdout if done.returncode == 0 else ""
-
-    # Porcelain lines are "XY path": the status columns may start with a space.
-    changed = [line[3:] for line in git("status", "--porcelain").splitlines() if line.strip()]
-    return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
-
-
-def machine() -> dict:
-    """CPU model, cores, memory and software versions of this machine."""
-    import torch
-
-    info = {
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "cpu_count": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-        "versions": versions(),
-    }
-    for path, key, field in (("/proc/cpuinfo", "cpu", "model name"), ("/proc/meminfo", "memory", "MemTotal")):
-        try:
-            line = next(x for x in Path(path).read_text().splitlines() if x.startswith(field))
-            info[key] = line.split(":", 1)[1].strip()
-        except (OSError, StopIteration):
-            info[key] = None
-    return info
-
 
 # ------------------------------------------------------------------------------ log
 

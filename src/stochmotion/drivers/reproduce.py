@@ -77,9 +77,10 @@ from stochmotion.drivers.commands import (
     resume_command,
     train_command,
 )
-from stochmotion.drivers.record import LOG_FILE, git_state, machine, step_entry, write_record
+from stochmotion.drivers.record import LOG_FILE, step_entry, write_record
 from stochmotion.drivers.steps import run, thread_env
 from stochmotion.evaluation.curves import checkpoint_step, read_curves
+from stochmotion.project import git_state, machine
 from stochmotion.reports.archive import archive, archive_positions
 from stochmotion.reports.cli import main as reports_main
 from stochmotion.reports.discovery import ATTEMPT, training_status

@@ -25,9 +25,8 @@ import time
 from pathlib import Path
 
 from stochmotion.drivers.commands import baseline_command, python
-from stochmotion.drivers.record import git_state, machine
 from stochmotion.files import shown, shown_in, write_text_atomically
-from stochmotion.project import project_root
+from stochmotion.project import git_state, machine, project_root
 
 TOLERANCE = 0.05  # how far from 0.5 real motion's Quality may be
 

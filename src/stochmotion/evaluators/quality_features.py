@@ -35,13 +35,13 @@ import torch
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from stochmotion.drivers.record import git_state, machine
 from stochmotion.evaluation.predictors import load_run, sample_in_chunks
 from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.evaluators.quality import QualityClassifierConfig, train_quality_classifier
 from stochmotion.evaluators.splits import fold_splits
 from stochmotion.evaluators.windows import evaluation_sequences, quality_split
 from stochmotion.files import shown, shown_in, write_text_atomically
+from stochmotion.project import git_state, machine
 
 EPS = 1e-9
 EDGE_FRAMES = 10  # frames at each end of the horizon compared by `speed_decay`
