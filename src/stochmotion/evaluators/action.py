@@ -371,6 +371,14 @@ def load_or_train(
         "wall_time_s": time.perf_counter() - started,
         "torch_version": torch.__version__,
     }
+    return save_classifier(classifier, directory, curve, retrain)
+
+
+def save_classifier(
+    classifier: ActionClassifier, directory: Path, curve: list[dict], replace: bool
+) -> ActionClassifier:
+    """Write a trained classifier's folder at once (model.pt, metadata.json from
+    `classifier.metadata`, curve.csv), then record the folder in its metadata."""
     write_directory_atomically(
         directory,
         {
@@ -378,7 +386,7 @@ def load_or_train(
             METADATA_FILE: json.dumps(classifier.metadata, indent=1),
             CURVE_FILE: curve_csv(curve),
         },
-        replace=retrain,
+        replace=replace,
     )
     classifier.metadata["directory"] = str(directory)
     return classifier

@@ -59,6 +59,24 @@ def _positive(text: str) -> int:
     return value
 
 
+def _parsed(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """The options every training command shares (--device, --threads, --retrain) added, the
+    arguments parsed, warnings logged and torch's threads set."""
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument(
+        "--threads",
+        type=_positive,
+        default=None,
+        help="torch CPU threads (1 is fastest on a busy machine)",
+    )
+    parser.add_argument("--retrain", action="store_true", help="train again and replace the cached classifier")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    return args
+
+
 def action_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m stochmotion.evaluators action",
@@ -111,18 +129,7 @@ def action_main(argv: list[str] | None = None) -> int:
         default=None,
         help="Human3.6M: held-out subjects, e.g. 11",
     )
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument(
-        "--threads",
-        type=_positive,
-        default=None,
-        help="torch CPU threads (1 is fastest on a busy machine)",
-    )
-    parser.add_argument("--retrain", action="store_true", help="train again and replace the cached classifier")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(message)s")
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    args = _parsed(parser, argv)
 
     overrides = {
         name: value
@@ -307,18 +314,7 @@ def position_action_main(argv: list[str] | None = None) -> int:
         "--stride", type=_positive, default=None, help=f"frames between training clips (default {defaults.clip_stride})"
     )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument(
-        "--threads",
-        type=_positive,
-        default=None,
-        help="torch CPU threads (1 is fastest on a busy machine)",
-    )
-    parser.add_argument("--retrain", action="store_true", help="train again and replace the cached classifier")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(message)s")
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    args = _parsed(parser, argv)
 
     overrides = {
         name: value

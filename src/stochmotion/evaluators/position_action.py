@@ -65,10 +65,10 @@ from stochmotion.evaluators.action import (
     ActionClassifier,
     ActionClassifierConfig,
     per_class_accuracy,
+    save_classifier,
     train_action_classifier,
 )
-from stochmotion.evaluators.common import CURVE_FILE, METADATA_FILE, MODEL_FILE, curve_csv, random_indices
-from stochmotion.files import write_directory_atomically
+from stochmotion.evaluators.common import METADATA_FILE, MODEL_FILE, random_indices
 
 log = logging.getLogger(__name__)
 
@@ -314,17 +314,7 @@ def load_or_train_position_classifier(
         "wall_time_s": time.perf_counter() - started,
         "torch_version": torch.__version__,
     }
-    write_directory_atomically(
-        directory,
-        {
-            MODEL_FILE: classifier.save_weights,
-            METADATA_FILE: json.dumps(classifier.metadata, indent=1),
-            CURVE_FILE: curve_csv(curve),
-        },
-        replace=retrain,
-    )
-    classifier.metadata["directory"] = str(directory)
-    return classifier
+    return save_classifier(classifier, directory, curve, retrain)
 
 
 # ---------------------------------------------------------------------------------- features
