@@ -116,6 +116,12 @@ def test_run_dir_that_is_not_a_run_and_a_truncated_checkpoint_are_clear_errors(d
     assert not (run / "eval" / "metrics.json").exists()
 
 
+def test_the_position_protocol_s_data_is_sent_to_its_own_evaluation(tmp_path):
+    result = evaluate("baseline=zero_velocity", "data=h36m_positions", f"hydra.run.dir={tmp_path / 'out'}")
+    assert result.returncode == 1 and "python -m stochmotion.evaluation.positions --run RUN_DIR" in result.stderr
+    assert not (tmp_path / "out" / "metrics.json").exists()
+
+
 def test_real_motion_gives_the_zero_velocity_schema_with_the_true_futures(small_h36m, tmp_path):
     common = ["data=h36m", f"data.source={small_h36m}", f"data.cache_dir={tmp_path / 'c'}", "k=3", "n_conditions=5"]
     for baseline in ("real_motion", "zero_velocity"):

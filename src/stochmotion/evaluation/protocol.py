@@ -43,6 +43,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from stochmotion import resolvers  # noqa: F401  (conf/'s resolvers; Hydra's plugin scan registers them too)
+from stochmotion.data.positions import DATASET as POSITIONS_DATASET
 from stochmotion.evaluation.learned import action_classifier, quality_hook
 from stochmotion.evaluation.predictors import BaselinePredictor, Predictor, TrainedPredictor, load_model, load_run
 from stochmotion.evaluation.scoring import EvaluationOptions, evaluate_method, training_kl
@@ -89,6 +90,11 @@ def evaluate(cfg: DictConfig, command_line: Sequence[str] = (), conf: Path | Non
         generators, extras, provenance = [(predictor.name, predictor)], {}, {}
     else:
         raise ValueError("evaluate.py needs a method: run_dir=RUN (a training run) or baseline=zero_velocity")
+    if datamodule.dataset == POSITIONS_DATASET:
+        raise ValueError(
+            f"data.dataset={POSITIONS_DATASET} is the position protocol's (SPEC 4.4), which evaluate.py does "
+            "not score: python -m stochmotion.evaluation.positions --run RUN_DIR (or --baseline zero_velocity)"
+        )
     if options.inception:
         sizes = OmegaConf.select(cfg, "evaluators.action")
         extras["inception"] = action_classifier(datamodule, cfg.paths.cache_dir, sizes).predict_proba
