@@ -47,6 +47,7 @@ from stochmotion.data.datamodule import spread_indices
 from stochmotion.evaluation.predictors import load_model
 from stochmotion.evaluators.inputs import evaluator_input
 from stochmotion.evaluators.quality import QualityClassifierConfig, train_quality_classifier
+from stochmotion.files import atomic_path
 from stochmotion.model import Backbone
 from stochmotion.network import MotionNetwork
 from stochmotion.training.resume import load_run_config
@@ -145,14 +146,12 @@ def read_curves(path: Path) -> dict[int, dict]:
 
 
 def write_curves(path: Path, rows: dict[int, dict]) -> None:
-    """All rows sorted by step, written to a temporary file and renamed into place."""
-    temporary = path.with_name(f".{path.name}.tmp")
-    with open(temporary, "w", newline="") as stream:
+    """All rows sorted by step, written to a temporary file and renamed into place (`atomic_path`)."""
+    with atomic_path(path) as temporary, open(temporary, "w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()
         for step in sorted(rows):
             writer.writerow({key: rows[step].get(key, "") for key in COLUMNS})
-    temporary.replace(path)
 
 
 def checkpoint_step(path: Path) -> int | None:
