@@ -72,8 +72,13 @@ def evaluate(cfg: DictConfig, command_line: Sequence[str] = (), conf: Path | Non
         trained, datamodule, run_metrics, checkpoints = load_run(
             run_dir, cfg.get("checkpoint"), cfg.get("data_source"), choice
         )
+        # Quality's generated motions come from every checkpoint; the evaluated one is loaded once.
         generators: list[tuple[str, Predictor]] = [
-            (path.stem, TrainedPredictor(load_model(path).network, trained.name)) for path in checkpoints
+            (
+                path.stem,
+                trained if path == trained.checkpoint else TrainedPredictor(load_model(path).network, trained.name),
+            )
+            for path in checkpoints
         ]
         network = trained.network
         extras: dict[str, Any] = {
