@@ -1,8 +1,12 @@
 """The Human3.6M position protocol's metrics (SPEC 4.4, 5) of one predictor over all its test windows.
 
     python -m stochmotion.evaluation.positions --baseline zero_velocity --source h3.6m.zip \
-        --out reports/position_protocol/zero_velocity.json
+        --out runs/position_protocol/h36m_positions/zero_velocity/position_protocol.json
     python -m stochmotion.evaluation.positions --run RUN_DIR --out RUN_DIR/position_protocol.json
+
+(`make reproduce-positions` runs both for every scheme.) Beside the record it writes
+`position_samples.npz`: the first samples of a few windows, for the samples figure (poses of
+the dataset, so it stays beside the run and is never archived).
 
 `evaluate_positions` samples K futures (default 50) of every test window of the data module
 (`data=h36m_positions`) from its observed quaternions, turns them into the protocol's 48-vectors
@@ -30,7 +34,9 @@ the protocol's own 48-vectors, as the literature computes its zero velocity (the
 48-vector held). `--space quaternions` gives a baseline the quaternions instead: zero velocity
 then repeats the last observed root increment (columns 3-5 of the release are the root's
 per-frame rotation), so its body keeps turning at the last observed rate.
-Windows go through in chunks, so no more than `chunk` windows' samples are held at once.
+Windows go through in chunks, so no more than `chunk` windows' samples are held at once. The
+record (`position_protocol.json`) names the command, commit and machine, the checkpoint and its
+training seed, and the FID classifier with its held-out accuracy.
 """
 
 from __future__ import annotations
