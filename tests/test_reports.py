@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+import subprocess
 from pathlib import Path
 
 import pandas as pd
@@ -519,3 +520,23 @@ def test_an_archive_of_the_runs_gives_the_same_tables_and_holds_no_pose(runs, tm
     other = tmp_path / "other"
     fake_run(other, "h36m_mixmatch_seed0", "mixmatch", "h36m", 5)  # the same folder name, another seed
     assert archive_main(["--runs", str(other), "--out", str(tmp_path / "archive")]) == 1
+
+
+@pytest.mark.parametrize(
+    "archived",
+    [
+        "reports/cpu_small/runs/h36m/yan-seed0/metrics.json",  # a scale's archive
+        "reports/cpu_long/cpu_long_short_tf/runs/h36m/cpu_long_short_tf/yan-seed0/eval/metrics.json",  # a setting's
+        "reports/position_protocol/runs/h36m_positions/zero_velocity/position_protocol.json",
+    ],
+)
+def test_git_keeps_the_reports_run_archives_that_runs_folders_elsewhere_are_not(archived):
+    """A report's tables are regenerated from its archive (tests/test_summary.py), so git must track it."""
+
+    def ignored(path: str) -> bool:
+        done = subprocess.run(["git", "check-ignore", "-q", "--no-index", path], cwd=ROOT)
+        assert done.returncode in (0, 1), f"git check-ignore failed on {path}"
+        return done.returncode == 0
+
+    assert not ignored(archived)
+    assert ignored("runs/cpu_small/h36m/yan-seed0/metrics.json")  # live runs stay out

@@ -19,7 +19,7 @@ from stochmotion.reports.discovery import collect
 from stochmotion.reports.summary import FRACTIONS, SUMMARY_JSON, SUMMARY_MD, summarise, write_summary
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMITTED = sorted(p.parent for p in (ROOT / "reports").glob("*/summary.json"))
+COMMITTED = sorted(p.parent for p in (ROOT / "reports").glob("**/summary.json"))
 
 WALKING = {"mixmatch": ((0.3, 0.5), (0.5, 0.7)), "yan": ((0.4, 0.4), (0.6, 0.6))}  # per seed: 80, 160 ms
 
