@@ -50,7 +50,8 @@ class Samples:
 
     def __init__(self, quaternions: Tensor, kinematics: Callable[[Tensor], Tensor]):
         self.quaternions = quaternions
-        self._kinematics, self._positions = kinematics, None
+        self._kinematics = kinematics
+        self._positions: Tensor | None = None
 
     @property
     def positions(self) -> Tensor:

@@ -184,7 +184,8 @@ def evaluate_positions(
     n_features = classifier.config.hidden if classifier is not None else 1
     # Each window is scored once, in one of two disjoint groups; "all" is their merged states.
     groups = {"with_neighbours": _metrics(n_classes, n_features), "alone": _metrics(n_classes, n_features)}
-    kept, kept_samples = kept_windows(len(windows)), {}
+    kept = kept_windows(len(windows))
+    kept_samples: dict[int, torch.Tensor] = {}  # window -> its first KEPT_SAMPLES samples' positions
     torch.manual_seed(seed)
     with torch.no_grad():
         for batch in tqdm(datamodule.test_dataloader(), desc=f"{predictor.name}: position protocol", unit="batch"):
