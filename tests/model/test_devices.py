@@ -498,9 +498,9 @@ def test_a_planted_fault_is_named(fault: str, monkeypatch: pytest.MonkeyPatch) -
         elif run == "validate":
             with torch.no_grad(), DeviceGuard(META):
                 model.validation_step(meta_batch(), 0)
-        else:
+        else:  # the samples' positions are computed when read
             with DeviceGuard(META):
-                model.sample(meta_batch()["observed"], K)
+                assert model.sample(meta_batch()["observed"], K).positions is not None
 
 
 def test_the_guard_names_the_place_of_every_refusal() -> None:
@@ -577,6 +577,8 @@ HOST_METRICS: dict[str, tuple[Callable[[], Any], Callable[[], tuple], str]] = {
         "__bool__",
     ),
     "ModeCoverage": (M.ModeCoverage, lambda: (torch.zeros(B, K, dtype=torch.long, device=META),), "__bool__"),
+    # its update refuses non-finite features, a read of each batch
+    "FrechetDistance": (lambda: M.FrechetDistance(H), lambda: (torch.randn(B, H, device=META), True), "__bool__"),
 }
 
 
