@@ -104,4 +104,10 @@ def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
         order = -1 if seed is None else int(seed)
         if path.is_file() and (key not in chosen or order < chosen[key][0]):
             chosen[key] = (order, path)
-    return [(f"{label}, {representation}", path) for (label, representation), (_, path) in sorted(chosen.items())]
+    # A row is its method's short label ("Yan et al."), with the representation only where one
+    # method has rows of two (the figure's row labels have little room).
+    labels = [label for label, _ in chosen]
+    return [
+        (label.split(" (")[0] + (f", {representation}" if labels.count(label) > 1 else ""), path)
+        for (label, representation), (_, path) in sorted(chosen.items())
+    ]
