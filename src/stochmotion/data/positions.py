@@ -75,6 +75,10 @@ N_VALUES = 3 * (len(JOINTS) - 1)  # 48 values a frame
 N_OBSERVED = 25
 N_PREDICTED = 100
 WINDOW_STRIDE = 25
+#: what a record of the protocol scores (`stochmotion.evaluation.positions`), and over which windows:
+#: every one, and those whose multimodal set holds another too
+METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd", "fid")
+SUBSETS = ("all", "with_neighbours")
 TRAIN_SUBJECTS = (1, 5, 6, 7, 8)
 TEST_SUBJECTS = (9, 11)
 #: corrupted in the D3 data, so the protocol has one S11 directions take: by its frame count the
@@ -226,10 +230,11 @@ def export_windows(windows: list[PositionWindow], path: str | Path) -> Path:
     return path
 
 
-def _sequence_positions(
-    release: PreparedRelease, windows: list[PositionWindow], skeleton: Skeleton
+def sequence_positions(
+    release: PreparedRelease, windows: list[PositionWindow], skeleton: Skeleton = H36M_SKELETON
 ) -> dict[str, np.ndarray]:
-    """(F, 16, 3) float64 positions of every sequence the windows read, each computed once."""
+    """(F, 16, 3) float64 positions of every sequence the windows read, each computed once; give
+    them to `window_positions` and `last_observed_poses` to compute them once for both."""
     _require_full_rate(release)
     keys = dict.fromkeys(window.key for window in windows)
     return {key: protocol_positions(release.frames(key), skeleton).numpy() for key in keys}
@@ -249,10 +254,14 @@ def last_observed_orientations(release: PreparedRelease, windows: list[PositionW
 
 
 def window_positions(
-    release: PreparedRelease, windows: list[PositionWindow], skeleton: Skeleton = H36M_SKELETON
+    release: PreparedRelease,
+    windows: list[PositionWindow],
+    skeleton: Skeleton = H36M_SKELETON,
+    sequences: dict[str, np.ndarray] | None = None,
 ) -> np.ndarray:
-    """(W, 125, 16, 3) float32: each window's observed then future positions."""
-    positions = _sequence_positions(release, windows, skeleton)
+    """(W, 125, 16, 3) float32: each window's observed then future positions (from `sequences`,
+    `sequence_positions`' output, when given)."""
+    positions = sequences if sequences is not None else sequence_positions(release, windows, skeleton)
     stop = N_OBSERVED + N_PREDICTED
     out = np.empty((len(windows), stop, len(JOINTS) - 1, 3), dtype=np.float32)
     for i, window in enumerate(windows):
@@ -261,10 +270,14 @@ def window_positions(
 
 
 def last_observed_poses(
-    release: PreparedRelease, windows: list[PositionWindow], skeleton: Skeleton = H36M_SKELETON
+    release: PreparedRelease,
+    windows: list[PositionWindow],
+    skeleton: Skeleton = H36M_SKELETON,
+    sequences: dict[str, np.ndarray] | None = None,
 ) -> np.ndarray:
-    """(W, 48) float64: each window's last observed frame, the protocol's flat vector."""
-    positions = _sequence_positions(release, windows, skeleton)
+    """(W, 48) float64: each window's last observed frame, the protocol's flat vector (from
+    `sequences` when given)."""
+    positions = sequences if sequences is not None else sequence_positions(release, windows, skeleton)
     poses = [positions[window.key][window.last_observed].reshape(N_VALUES) for window in windows]
     return np.stack(poses) if poses else np.zeros((0, N_VALUES))
 

@@ -63,8 +63,7 @@ from stochmotion.evaluators.position_action import load_or_train_position_classi
 from stochmotion.files import atomic_path, shown_in
 from stochmotion.methods import conf_dir, strip_report
 
-METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd", "fid")
-SUBSETS = ("all", "with_neighbours")  # every window; those whose multimodal set holds another too
+METRICS, SUBSETS = positions.METRICS, positions.SUBSETS  # what a record holds
 KEPT_WINDOWS, KEPT_SAMPLES = 4, 5  # the samples figure's windows and samples per window
 SAMPLES_FILE = "position_samples.npz"  # beside a record: the kept samples (poses: never archived)
 #: the 17 rows of the metrics' position layout: the root's (zero) row, then the protocol's 16 joints
@@ -175,8 +174,9 @@ def evaluate_positions(
     windows = datamodule.test_windows()
     if not windows:
         raise ValueError(f"{datamodule.source}: the position protocol finds no test windows")
-    multimodal = positions.multimodal_ground_truth(positions.last_observed_poses(release, windows))
-    windowed = positions.window_positions(release, windows)  # (W, 125, 16, 3)
+    sequences = positions.sequence_positions(release, windows)  # forward kinematics once, for both
+    multimodal = positions.multimodal_ground_truth(positions.last_observed_poses(release, windows, sequences=sequences))
+    windowed = positions.window_positions(release, windows, sequences=sequences)  # (W, 125, 16, 3)
     observed, futures = windowed[:, : positions.N_OBSERVED], windowed[:, positions.N_OBSERVED :]
     orientations = positions.last_observed_orientations(release, windows)  # (W, 3, 3)
     sizes = multimodal.sizes

@@ -32,6 +32,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from stochmotion import methods
+from stochmotion.data import positions
 from stochmotion.data.position_facts import COMPLETE_RELEASE_WINDOWS
 from stochmotion.files import shown, write_text_atomically
 from stochmotion.project import default_literature
@@ -52,8 +53,7 @@ from stochmotion.reports.position_samples import draw_position_samples
 from stochmotion.reports.render import latex_escape, number
 from stochmotion.training.rundir import POSITIONS_FILE
 
-METRICS = ("apd", "ade", "fde", "mmade", "mmfde", "cmd", "fid")
-SUBSETS = ("all", "with_neighbours")  # every window; those whose multimodal set holds another too
+METRICS, SUBSETS = positions.METRICS, positions.SUBSETS  # a record's metrics and windows
 TABLE = "positions"  # the table name of these rows in reports/literature.csv
 DIGITS = 3  # decimals of our numbers (the published keep theirs)
 DASH = "—"  # a metric without a number
