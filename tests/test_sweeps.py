@@ -25,6 +25,7 @@ from scripts import run_script
 from stochmotion import scales
 from stochmotion.drivers import reproduce
 from stochmotion.drivers.commands import multirun_command as train_command
+from stochmotion.drivers.protocol_steps import STEPS, steps_for
 from stochmotion.drivers.record import LOG_FILE, read_log, write_record
 from stochmotion.drivers.sweeps import (
     available_sweeps,
@@ -327,3 +328,16 @@ def test_the_capacity_point_is_a_setting_trained_only_when_named(tmp_path, capsy
     assert len(trained) == 2 and all("experiment=cpu_long_short_tf_h256 " in line for line in trained)
     cfg = compose_train("experiment=cpu_long_short_tf_h256")
     assert cfg.model.hidden_size == 256 and cfg.model.teacher_forcing_epochs == 2 and cfg.trainer.max_steps == 20000
+
+
+def test_every_protocol_a_scale_may_name_has_its_reproduction_steps(tmp_path):
+    assert set(STEPS) == set(scales.PROTOCOLS)
+    for name in scales.available():
+        scale = scales.load(name)
+        steps = steps_for(scale, {"h36m": "/data/h3.6m.zip"})
+        assert steps.datasets and steps.baselines(), name
+        run = tmp_path / name / "run"
+        evaluate = steps.evaluate_command(run, ["eval.k=3"])
+        assert any(str(run) in part for part in evaluate), evaluate  # the run it evaluates
+        report = steps.report_command(tmp_path / "archive", tmp_path / "runs", tmp_path / "out", [])
+        assert str(tmp_path / "archive") in report and str(tmp_path / "out") in report

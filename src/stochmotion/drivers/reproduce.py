@@ -38,13 +38,10 @@ machine and the wall times per dataset, method and step.
 
 `--scale smoke` swaps the cpu_small settings for seconds-long ones (tests of this machinery).
 
-The position protocol (SPEC 4.4; a scale with `protocol: positions`, `--scale position_protocol`):
-its one dataset, `h36m_positions`; each run evaluated by `python -m stochmotion.evaluation.positions`
-into `RUN/position_protocol.json`, zero velocity on the protocol's 48-vectors into
-`RUNS/h36m_positions/zero_velocity/`; the records archived into OUT/runs
-(`stochmotion.reports.archive.archive_positions`) and the table made from them
-(`python -m stochmotion.reports.positions`). It has no curves and no real-motion row (the true
-futures would score 0).
+What differs between the test protocols (`scale.protocol`: the paper's; the position protocol,
+SPEC 4.4, `--scale position_protocol`) is in stochmotion.drivers.protocol_steps: the datasets,
+the reference rows, the evaluation commands and the files that say they are done, the archive
+and the report.
 """
 
 from __future__ import annotations
@@ -64,32 +61,16 @@ from pathlib import Path
 
 from stochmotion import methods as registry
 from stochmotion import scales
-from stochmotion.data.positions import DATASET as POSITIONS_DATASET
-from stochmotion.drivers.commands import (
-    baseline_command,
-    curves_command,
-    evaluate_command,
-    positions_baseline_command,
-    positions_command,
-    positions_reports_command,
-    python,
-    reports_command,
-    resume_command,
-    train_command,
-)
+from stochmotion.drivers.commands import curves_command, python, resume_command, train_command
+from stochmotion.drivers.protocol_steps import PAPER_DATASETS, PositionSteps, source_overrides, steps_for
 from stochmotion.drivers.record import LOG_FILE, step_entry, write_record
 from stochmotion.drivers.steps import run, thread_env
 from stochmotion.evaluation.curves import checkpoint_step, read_curves
 from stochmotion.project import git_state, machine
-from stochmotion.reports.archive import archive, archive_positions
-from stochmotion.reports.cli import main as reports_main
 from stochmotion.reports.discovery import ATTEMPT, training_status
-from stochmotion.reports.positions import main as positions_main
-from stochmotion.scales import Scale, quoted
-from stochmotion.training.rundir import CURVES_FILE, POSITIONS_FILE
+from stochmotion.scales import Scale
+from stochmotion.training.rundir import CURVES_FILE
 
-DATASETS = ("h36m", "cmu")  # the paper protocol's
-POSITION_BASELINES = ("zero_velocity",)  # the position protocol's reference rows
 TABLES, CURVE_FIGURES = ("table1", "table2", "table3"), ("fig5", "fig6")
 
 
@@ -98,14 +79,9 @@ def trained_methods() -> tuple[str, ...]:
     return registry.schemes(TABLES)
 
 
-def baselines(scale: Scale | None = None) -> tuple[str, ...]:
-    """The baselines of conf/baseline, each evaluated once per dataset (the position protocol: zero velocity)."""
-    return POSITION_BASELINES if scale is not None and scale.protocol == "positions" else registry.baselines()
-
-
-def datasets(scale: Scale) -> tuple[str, ...]:
-    """The datasets a scale's `--dataset all` reproduces."""
-    return (POSITIONS_DATASET,) if scale.protocol == "positions" else DATASETS
+def baselines() -> tuple[str, ...]:
+    """The paper protocol's reference rows (conf/baseline), each evaluated once per dataset."""
+    return registry.baselines()
 
 
 ARCHIVE = "runs"  # OUT/runs: the evaluated runs' small files, committed with the report
@@ -153,6 +129,7 @@ class Reproduction:
         self.report_args, self.curves_on = report_args, curves_on
         self.invocation = uuid.uuid4().hex[:12]
         self.failures: list[str] = []
+        self.protocol = steps_for(scale, self.sources)  # what the scale's test protocol evaluates and reports
 
     # -- log
     def log(self, **entry) -> None:
@@ -170,28 +147,12 @@ class Reproduction:
         return result.returncode == 0
 
     # -- one dataset
-    def source_overrides(self, dataset: str) -> list[str]:
-        return [f"data.source={quoted(self.sources[dataset])}"] if dataset in self.sources else []
-
-    @property
-    def on_positions(self) -> bool:
-        return self.scale.protocol == "positions"
-
     def baseline(self, dataset: str, baseline: str) -> None:
         out = baseline_dir(self.runs, dataset, baseline)
-        if self.on_positions:
-            if (out / POSITIONS_FILE).is_file():
-                print(f"= {out}: evaluated already")
-                return
-            self.step(
-                "baseline", dataset, baseline, positions_baseline_command(baseline, out, self.sources.get(dataset))
-            )
-            return
-        if (out / "metrics.json").is_file():
+        if (out / self.protocol.baseline_done).is_file():
             print(f"= {out}: evaluated already")
             return
-        overrides = [*self.source_overrides(dataset), *self.eval_args, *(["overwrite=true"] if out.exists() else [])]
-        self.step("baseline", dataset, baseline, baseline_command(baseline, dataset, out, self.scale, overrides))
+        self.step("baseline", dataset, baseline, self.protocol.baseline_command(dataset, baseline, out, self.eval_args))
 
     def wants_curves(self, dataset: str, method: str) -> bool:
         return self.curves and method in registry.schemes(CURVE_FIGURES) and dataset in self.curves_on
@@ -232,22 +193,18 @@ class Reproduction:
             directory,
             self.scale,
             self.wants_curves(dataset, method),
-            [*self.source_overrides(dataset), *self.train_args],
+            [*source_overrides(self.sources, dataset), *self.train_args],
         )
         return self.step("train", dataset, label, command, env)
 
     def evaluate(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
         seed = self.seed if seed is None else seed
         directory = self.run_dir(dataset, method, setting, seed)
-        if (directory / (POSITIONS_FILE if self.on_positions else "eval/metrics.json")).is_file():
+        if (directory / self.protocol.evaluation_done).is_file():
             print(f"= {directory}: evaluated already")
             return
-        if self.on_positions:
-            self.step("evaluate", dataset, self.label(method, setting, seed), positions_command(directory))
-            return
-        overrides = [*self.eval_args, *(["overwrite=true"] if (directory / "eval" / "samples.npz").exists() else [])]
         label = self.label(method, setting, seed)
-        self.step("evaluate", dataset, label, evaluate_command(directory, self.scale, overrides))
+        self.step("evaluate", dataset, label, self.protocol.evaluate_command(directory, self.eval_args))
 
     def quality_curves(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
         seed = self.seed if seed is None else seed
@@ -268,7 +225,7 @@ class Reproduction:
             self.quality_curves(dataset, method, setting, seed)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
-        for baseline in () if self.train_only else baselines(self.scale):
+        for baseline in () if self.train_only else self.protocol.baselines():
             self.baseline(dataset, baseline)
         # Seed-major: the first seed of every method finishes before the next seed starts.
         runs = [(setting, method, seed) for seed in self.seeds for setting in self.settings() for method in methods]
@@ -292,18 +249,15 @@ class Reproduction:
         tables from the archive and the runs together: runs archived by earlier invocations, on
         other machines, stand in the tables beside today's."""
         if not self.dry_run:
-            (archive_positions if self.on_positions else archive)(self.runs, self.out / ARCHIVE)
+            self.protocol.archive(self.runs, self.out / ARCHIVE)
         # its own folder, regenerated at every part
-        if self.on_positions:
-            command = positions_reports_command(self.out / ARCHIVE, self.out)
-        else:
-            command = reports_command([self.out / ARCHIVE, self.runs], self.out, self.report_args)
+        command = self.protocol.report_command(self.out / ARCHIVE, self.runs, self.out, self.report_args)
         print("+ " + shlex.join(command), flush=True)
         if self.dry_run:
             return
         started = time.time()
         # in this process: the arguments after `python -m <module>`
-        returncode = (positions_main if self.on_positions else reports_main)(command[3:])
+        returncode = self.protocol.report_main(command[3:])
         self.log(**step_entry("report", "", "", command, returncode, time.time() - started, started))
 
 
@@ -321,7 +275,10 @@ def main(argv: list[str] | None = None) -> int:
         help="an experiment with a `scale:` block (default cpu_small)",
     )
     parser.add_argument(
-        "--dataset", default="all", choices=("all", *DATASETS, POSITIONS_DATASET), help="default: the scale's datasets"
+        "--dataset",
+        default="all",
+        choices=("all", *PAPER_DATASETS, *PositionSteps.datasets),
+        help="default: the scale's datasets",
     )
     known = trained_methods()
     variants = registry.ablations(TABLES)
@@ -409,8 +366,9 @@ def main(argv: list[str] | None = None) -> int:
         machine=machine(),
         scale=args.scale,
     )
-    chosen = datasets(scale) if args.dataset == "all" else (args.dataset,)
-    if set(chosen) - set(datasets(scale)):
+    reproducible = reproduction.protocol.datasets
+    chosen = reproducible if args.dataset == "all" else (args.dataset,)
+    if set(chosen) - set(reproducible):
         print(f"error: --dataset {args.dataset} is not a dataset of the {scale.name} scale", file=sys.stderr)
         return 2
     for dataset in chosen:
