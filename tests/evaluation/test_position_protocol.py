@@ -273,3 +273,10 @@ def test_the_command_evaluates_a_run_of_the_protocol_only(data, tmp_path, monkey
     monkeypatch.setattr(evaluation, "load_run", lambda run, checkpoint, source, choice: (replay, other, {}, []))
     assert evaluation.main(["--run", str(tmp_path), "--out", str(tmp_path / "no.json")]) == 1
     assert "not h36m_positions" in capsys.readouterr().err
+
+
+def test_the_space_option_is_refused_for_a_run(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit:
+        evaluation.main(["--run", str(tmp_path), "--space", "quaternions", "--out", str(tmp_path / "no.json")])
+    assert exit.value.code == 2 and "--space quaternions applies to --baseline" in capsys.readouterr().err
+    assert not (tmp_path / "no.json").exists()

@@ -264,9 +264,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--space",
-        default="positions",
         choices=SPACES,
-        help="what a baseline reads and repeats: the protocol's 48-vectors (default, as the literature) or quaternions",
+        help="what a baseline reads and repeats: the protocol's 48-vectors (default, as the literature) or "
+        "quaternions; a run samples in the space it was trained in",
     )
     parser.add_argument("--checkpoint-choice", default="last", choices=("last", "best"), help="a run's checkpoint")
     parser.add_argument("--cache-dir", default=None, help="where the prepared release is cached")
@@ -280,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--out", type=Path, required=True, help="the JSON file to write")
     args = parser.parse_args(argv)
+    if args.run is not None and args.space is not None:
+        parser.error(f"--space {args.space} applies to --baseline: a run samples in the space it was trained in")
     predictor: Predictor
     if args.run is not None:
         trained, datamodule, run_metrics, _ = load_run(args.run, None, args.source, args.checkpoint_choice)
@@ -298,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
             "global_step": run_metrics.get("global_step"),
         }
     else:
-        predictor, datamodule = baseline_and_data(args.baseline, args.source, args.cache_dir, args.space)
+        predictor, datamodule = baseline_and_data(args.baseline, args.source, args.cache_dir, args.space or "positions")
         provenance = {"training_seed": None}
     started = time.perf_counter()
     classifier = None
