@@ -39,6 +39,7 @@ from stochmotion.project import default_literature
 from stochmotion.reports.cells import Cell, Row
 from stochmotion.reports.claims import LEVEL, mean_interval
 from stochmotion.reports.figures import save, wrap
+from stochmotion.reports.labels import place_labels
 from stochmotion.reports.literature import read_literature
 from stochmotion.reports.position_claims import SAME_AS, position_verdicts, write_position_claims
 from stochmotion.reports.position_records import (
@@ -301,19 +302,23 @@ def apd_ade_figure(table: PositionTable, path: Path) -> Path:
     ax = fig.add_subplot()
     left_out: list[str] = []
     markers: dict[str, str] = {}  # one marker per representation of ours
+    published: list[tuple[float, float, str]] = []
+    ours: list[tuple[float, float]] = []
     for row in table.rows:
         apd, ade = (row.cells.get(("all", m)) or Cell() for m in ("apd", "ade"))
         if apd.mean is None or ade.mean is None:
             left_out.append(row_columns(row)[0])
         elif row.source == "reported":
             ax.scatter([apd.mean], [ade.mean], s=36, facecolors="none", edgecolors="#555555")
-            ax.annotate(row.label, (apd.mean, ade.mean), (4, 3), textcoords="offset points", fontsize=7, color="#555")
+            published.append((apd.mean, ade.mean, row.label))
         else:
             xerr, yerr = half_width(apd), half_width(ade)
+            ours.append((apd.mean, ade.mean))
             label = f"{row.label}, {row.representation} (n = {len(row.records)})"
             marker = markers.setdefault(row.representation, "osD^v"[len(markers) % 5])
             colour = methods.colour(row.method) or "#000000"
             ax.errorbar(apd.mean, ade.mean, yerr, xerr, fmt=marker, capsize=3, color=colour, label=label)
+    place_labels(ax, published, ours, fontsize=7, color="#555")
     ax.set_xlabel("APD (m; higher: more diverse)")
     ax.set_ylabel("ADE (m; lower: closer to the truth)")
     ax.set_title("Human3.6M position protocol: ours (filled) and published (hollow)")
