@@ -47,7 +47,8 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from run import (  # bench/run.py (bench/ is on the path)
+from common import summary  # bench/common.py (bench/ is on the path)
+from speed import (  # bench/speed.py
     analytic_flops,
     build_model,
     first_step_seconds,
@@ -55,7 +56,6 @@ from run import (  # bench/run.py (bench/ is on the path)
     matmul_flops_per_second,
     plain_step_function,
     random_batch,
-    summary,
 )
 from torch.nn import functional as F
 

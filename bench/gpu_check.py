@@ -24,7 +24,8 @@ from typing import Any
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run import build_model, git_commit, machine, plain_step_function, random_batch  # noqa: E402
+from common import git_commit, machine  # noqa: E402
+from speed import build_model, plain_step_function, random_batch  # noqa: E402
 
 # name: (compile mode or None for eager, TF32 matmuls, bf16 autocast)
 VARIANTS = {

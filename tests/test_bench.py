@@ -1,5 +1,5 @@
 """bench/run.py's bookkeeping: how sections are merged into reports/bench.json, and which kept
-runs the precision section may reuse."""
+runs the precision section (bench/real_data.py) may reuse."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("bench_run", ROOT / "bench" / "run.py")
 assert _spec is not None and _spec.loader is not None
-bench = importlib.util.module_from_spec(_spec)  # bench/run.py, without putting bench/ on the path
+bench = importlib.util.module_from_spec(_spec)  # bench/run.py, which puts bench/ on the path for its modules
 sys.modules["bench_run"] = bench
 _spec.loader.exec_module(bench)
+real_data = importlib.import_module("real_data")  # bench/real_data.py, as bench/run.py imported it
 
 
 def section(cpu: str, finished: str, commit: str = "abc") -> dict:
@@ -77,8 +78,8 @@ def test_a_kept_run_is_reused_only_when_this_clean_commit_finished_it(tmp_path, 
         (directory / "metrics.json").write_text(json.dumps({"global_step": 500, "val/elbo": 2.0}))
         return 0.0, {"global_step": 500, "val/elbo": 2.0}
 
-    monkeypatch.setattr(bench, "train_run", train_run)
-    metrics = bench.kept_run(tmp_path / "h3.6m.zip", run, ["seed=0"], commit, tmp_path / "inductor")
+    monkeypatch.setattr(real_data, "train_run", train_run)
+    metrics = real_data.kept_run(tmp_path / "h3.6m.zip", run, ["seed=0"], commit, tmp_path / "inductor")
     assert metrics["val/elbo"] == (1.0 if reused else 2.0)
     assert trained == ([] if reused else [["seed=0"]])
     assert (run / "bench_commit").read_text() == (stamp if reused else commit)
@@ -86,9 +87,9 @@ def test_a_kept_run_is_reused_only_when_this_clean_commit_finished_it(tmp_path, 
 
 def test_the_precision_summary_is_per_seed_and_the_target_needs_every_seed():
     runs = {0: {"fp32": 100.0, "bf16": 102.0}, 1: {"fp32": 100.0, "bf16": 95.0}}
-    diffs = bench.paired_rel_diffs(runs, [0, 1], "bf16", "fp32")
+    diffs = real_data.paired_rel_diffs(runs, [0, 1], "bf16", "fp32")
     assert diffs["per_seed"] == pytest.approx({"0": 0.02, "1": 0.05})
     assert diffs["median"] == pytest.approx(0.035) and diffs["max"] == pytest.approx(0.05)
-    assert bench.on_every_seed(dict(diffs), 0.06)["meets_target"]
-    missed = bench.on_every_seed(dict(diffs), 0.03)  # the median is within it, one seed is not
+    assert real_data.on_every_seed(dict(diffs), 0.06)["meets_target"]
+    missed = real_data.on_every_seed(dict(diffs), 0.03)  # the median is within it, one seed is not
     assert not missed["meets_target"] and missed["missed_by"] == pytest.approx(0.05 / 0.03)

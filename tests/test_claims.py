@@ -7,8 +7,8 @@ import csv
 from pathlib import Path
 
 import pytest
+from report_runs import fake_run
 from scipy import stats
-from test_reports import fake_run
 
 from stochmotion.reports import claims
 from stochmotion.reports.cli import main

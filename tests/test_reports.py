@@ -2,11 +2,11 @@
 
 Every number a table shows must come from a run it names; a failed, unfinished, unevaluated
 or absent run must leave its cell marked and explained, never a crash and never a zero.
+The published rows beside the computed ones: tests/test_reports_literature.py.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 import subprocess
@@ -14,113 +14,17 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-import yaml
+from report_runs import EULER, eval_metrics, fake_run, lay_out_runs, markdown_cells
 
-from stochmotion.project import default_literature
 from stochmotion.reports.cli import main
 from stochmotion.reports.discovery import collect
-from stochmotion.reports.tables import DATASET_LABELS, HORIZONS_MS, table1_spec
 
-EULER = {"80": 0.394, "160": 0.678, "320": 0.986, "400": 1.152, "560": 1.351, "1000": 1.3155}
 ROOT = Path(__file__).resolve().parents[1]
-PAPER_TABLES = ROOT / ".." / "shared" / "literature" / "mixmatch_cvpr2020.csv"  # Tables 1-3 as read from the paper
-
-
-def eval_metrics(method: str, dataset: str, **values) -> dict:
-    metrics = {
-        "method": method,
-        "dataset": dataset,
-        "k": 50,
-        "n_conditions": 50,
-        "diversity": 1.0,
-        "quality": 0.4,
-        "inception_score": {"mean": 2.0, "std": 0.1},
-        "elbo": 100.0,
-        "kl_test": 3.0,
-        "kl_train": 2.5,
-        "euler_error": {"walking": EULER},
-        "notes": {},
-    }
-    metrics.update(values)
-    return metrics
-
-
-def fake_run(
-    root: Path,
-    name: str,
-    method: str,
-    dataset: str,
-    seed: int,
-    setting: str = "cpu_small",
-    state: str = "evaluated",
-    **values,
-) -> Path:
-    """A training run directory as train.py and evaluate.py leave it (without checkpoints)."""
-    run = root / name
-    (run / ".hydra").mkdir(parents=True)
-    config = {
-        "method": method,
-        "seed": seed,
-        "data": {"dataset": dataset},
-        "conditioning": {"_target_": "x.Y"},
-        "model": {},
-    }
-    (run / "config.yaml").write_text(yaml.safe_dump(config))
-    (run / ".hydra" / "hydra.yaml").write_text(
-        yaml.safe_dump({"hydra": {"runtime": {"choices": {"experiment": setting}}}})
-    )
-    if state == "failed":
-        failure = {
-            "job": name,
-            "overrides": [f"conditioning={method}"],
-            "error": "RuntimeError: boom",
-            "traceback": "...",
-        }
-        (run / "failure.json").write_text(json.dumps(failure))
-        return run
-    if state == "incomplete":
-        return run
-    (run / "metrics.json").write_text(json.dumps({"val/elbo": 1.0, "seed": seed}))
-    if state == "evaluated":
-        (run / "eval").mkdir()
-        (run / "eval" / "metrics.json").write_text(json.dumps(eval_metrics(method, dataset, **values)))
-    return run
 
 
 @pytest.fixture
 def runs(tmp_path) -> Path:
-    root = tmp_path / "runs"
-    for seed, diversity in enumerate((1.0, 2.0, 3.0)):
-        fake_run(root, f"h36m_mixmatch_seed{seed}", "mixmatch", "h36m", seed, diversity=diversity)
-    fake_run(
-        root,
-        "cmu_mixmatch_seed0",
-        "mixmatch",
-        "cmu",
-        0,
-        quality=None,
-        notes={"quality": "not computed (quality=false)"},
-    )
-    fake_run(root, "cmu_yan_seed0", "yan", "cmu", 0, state="failed")
-    fake_run(root, "h36m_walker_seed0", "walker", "h36m", 0, state="trained")
-    fake_run(root, "h36m_barsoum_seed0", "barsoum", "h36m", 0, state="incomplete")
-    fake_run(root, "h36m_yan_seed0", "yan", "h36m", 0)
-    fake_run(root, "h36m_none_seed0", "none", "h36m", 0, euler_error={"walking": {k: v / 2 for k, v in EULER.items()}})
-    # A job that failed before writing its config: only failure.json names it.
-    (root / "early").mkdir()
-    (root / "early" / "failure.json").write_text(
-        json.dumps(
-            {
-                "job": "early",
-                "overrides": ["data=cmu", "conditioning=walker", "seed=0", "experiment=cpu_small"],
-                "error": "ValueError: bad",
-            }
-        )
-    )
-    baseline = root / "h36m_zero_velocity"
-    baseline.mkdir()
-    (baseline / "metrics.json").write_text(json.dumps(eval_metrics("zero_velocity", "h36m", diversity=0.0)))
-    return root
+    return lay_out_runs(tmp_path)
 
 
 def test_cells_are_means_over_seeds_with_std_and_name_their_runs(runs, tmp_path):
@@ -196,55 +100,6 @@ def test_missing_failed_and_unevaluated_runs_are_marked_and_named_never_zero(run
     assert not re.search(r"(?<!\\)_", latex)  # every underscore of a path or name is escaped
 
 
-def test_table3_puts_computed_rows_beside_reported_ones_with_citations(runs, tmp_path):
-    literature = tmp_path / "literature.csv"
-    literature.write_text(
-        "# comment lines are allowed\n"
-        "table,dataset,method,action,metric,value,citation,source_table,note\n"
-        "table3,h36m,Residual sup.,walking,80,0.28,A. Author. A paper. 2017,Table 9,\n"
-        "table3,h36m,Residual sup.,walking,160,oops,A. Author. A paper. 2017,Table 9,\n"
-    )
-    assert (
-        main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)])
-        == 0
-    )
-    table = pd.read_csv(tmp_path / "out" / "table3.csv").set_index("label")
-    reported = table.loc["Residual sup."]
-    assert reported["source"] == "reported" and reported["walking/80"] == pytest.approx(0.28)
-    assert reported["walking/160/status"] == "not reported" and "A. Author. A paper. 2017, Table 9" in reported["notes"]
-    assert table.loc["Zero-velocity", "source"] == "computed" and table.loc[
-        "Zero-velocity", "walking/80"
-    ] == pytest.approx(0.394)
-    assert table.loc["Deterministic GRU", "walking/80"] == pytest.approx(0.197)
-    markdown = (tmp_path / "out" / "table3.md").read_text()
-    assert "| Residual sup. (reported) [1] | 0.28 |" in markdown
-    assert "none / h36m: no eating test windows in the evaluated release (it has walking)" in markdown
-    assert "value 'oops' is not a number" in (tmp_path / "out" / "index.md").read_text()
-
-
-def test_table1_takes_a_publication_s_numbers_beside_the_computed_rows(runs, tmp_path):
-    """How the paper's Table 1 is added: rows of the literature CSV addressed by column key."""
-    literature = tmp_path / "literature.csv"
-    literature.write_text(
-        "table,dataset,method,action,metric,value,citation,source_table,note\n"
-        "table1,h36m,Mix-and-Match,,diversity,3.5,A. Author. The paper. 2020,Table 1,\n"
-        "table1,cmu,Mix-and-Match,,kl_train,1.25,A. Author. The paper. 2020,Table 1,\n"
-    )
-    assert (
-        main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures", "--literature", str(literature)])
-        == 0
-    )
-    table = pd.read_csv(tmp_path / "out" / "table1.csv")
-    rows = table[table["label"] == "Mix-and-Match"].set_index("source")
-    reported = rows.loc["reported"]
-    assert reported["h36m/diversity"] == pytest.approx(3.5) and rows.loc["computed", "h36m/diversity"] == pytest.approx(
-        2.0
-    )
-    assert reported["cmu/kl_train"] == pytest.approx(1.25) and reported["h36m/quality/status"] == "not reported"
-    markdown = (tmp_path / "out" / "table1.md").read_text()
-    assert "(reported) [1] | 3.5 |" in markdown and "A. Author. The paper. 2020, Table 1" in markdown
-
-
 def test_settings_are_reported_apart_and_a_rerun_supersedes_a_failure(tmp_path):
     runs = tmp_path / "runs"
     fake_run(runs, "small", "mixmatch", "h36m", 0, setting="cpu_small", diversity=1.0)
@@ -277,154 +132,6 @@ def test_tables_from_runs_name_their_sources_and_failures(tmp_path):
     assert "| walking | 0.39 | 0.68 | 0.99 | 1.15 | 1.35 | 1.32 |" in markdown
     assert "broken/metrics.json" in markdown and "JSONDecodeError" in markdown
     assert main(["--runs", str(tmp_path / "absent"), "--out", str(tmp_path / "out")]) == 1
-
-
-# ------------------------------------------------------------------------------ published rows
-
-
-def read_entries(path: Path) -> list[dict]:
-    """The numbers of a literature CSV (comment lines and notes on whole tables left out)."""
-    with open(path, newline="") as stream:
-        return [r for r in csv.DictReader(line for line in stream if not line.startswith("#")) if r["method"]]
-
-
-def markdown_cells(markdown: str, label: str) -> dict[str, str]:
-    """{column header: cell text} of the first table row whose method cell starts with `label`."""
-    lines = markdown.splitlines()
-    header = next(line for line in lines if line.startswith("| method |")).strip("| ").split(" | ")
-    row = next(line for line in lines if line.startswith(f"| {label} "))
-    return dict(zip(header, row.strip("| ").split(" | ")))
-
-
-def zero_velocity_of_the_spec() -> dict[tuple[str, str], str]:
-    """(action, horizon) -> the published zero-velocity value quoted in docs/SPEC.md 4.1."""
-    spec = (ROOT / "docs" / "SPEC.md").read_text()
-    quoted = spec.split("Published zero-velocity values", 1)[1].split(":", 1)[1].split("(The", 1)[0]
-    values = {}
-    for action, numbers in re.findall(r"(walking|eating|smoking|discussion) ((?:\d\.\d\d ?)+)", quoted):
-        values.update({(action, ms): v for ms, v in zip(HORIZONS_MS, numbers.split())})
-    return values
-
-
-def test_every_number_of_the_literature_file_is_shown_beside_the_computed_rows(runs, tmp_path):
-    entries = [e for e in read_entries(default_literature()) if e["table"] != "positions"]  # its own table
-    assert {e["table"] for e in entries} == {"table1", "table2", "table3"}
-    table1_columns = {c.key: c.label for c in table1_spec().groups[0].columns}
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
-    for name in ("table1", "table2", "table3"):
-        table = pd.read_csv(tmp_path / "out" / f"{name}.csv")
-        reported = table[table["source"] == "reported"].set_index(["label", "citation"])
-        markdown = (tmp_path / "out" / f"{name}.md").read_text()
-        for e in (e for e in entries if e["table"] == name):
-            column = f"{e['action'] or e['dataset']}/{e['metric']}"
-            row = reported.loc[(e["method"], e["citation"])]
-            assert row[f"{column}/status"] == "reported" and row[column] == pytest.approx(float(e["value"])), e
-            if e["action"]:  # Tables 2-3: "<action> <ms>"
-                header = f"{e['action']} {e['metric']}"
-            else:  # Table 1: "<dataset> <column label>"
-                header = f"{DATASET_LABELS[e['dataset']]} {table1_columns[e['metric']]}"
-            shown = markdown_cells(markdown, f"{e['method']} (reported)")[header]
-            assert shown.split(" [")[0] == e["value"], (e, shown)  # as written in the file, e.g. 0.51, not 0.5
-        assert (table["source"] == "computed").any()  # beside the computed rows
-
-
-def test_the_literature_file_holds_every_number_of_the_paper_s_tables_but_its_zero_velocity_reprint():
-    if not PAPER_TABLES.is_file():
-        pytest.skip(f"{PAPER_TABLES} is absent: the paper's tables as read from it are not in this checkout")
-    ours = {
-        (e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"]): e
-        for e in read_entries(default_literature())
-        if e["table"] != "positions"  # stochmotion.reports.positions' rows
-    }
-    # The Tr KL column is `kl_train` here (measured at evaluation); the paper's file names it kl_train_final.
-    paper = [
-        {**e, "metric": "kl_train" if e["metric"] == "kl_train_final" else e["metric"]}
-        for e in read_entries(PAPER_TABLES)
-    ]
-    assert len(paper) > 300 and len(ours) == len(paper)  # nothing else: the original row replaces the reprint
-    for e in paper:
-        if e["method"] == "Zero Velocity":  # the reprint of Martinez et al.'s row: the original stands in for it
-            continue
-        mine = ours[(e["table"], e["dataset"], e["method"], e["action"], e["metric"], e["citation"])]
-        assert float(mine["value"]) == float(e["value"]) and mine["source_table"] == e["source_table"], e
-    reprint = {(e["action"], e["metric"]): e for e in paper if e["method"] == "Zero Velocity"}
-    original = {
-        (e["action"], e["metric"]): e for e in read_entries(default_literature()) if e["method"] == "Zero-velocity"
-    }
-    assert set(original) == set(reprint)
-    differ = {k for k in reprint if float(reprint[k]["value"]) != float(original[k]["value"])}
-    assert differ == {("walking", "160")} and "typo" in reprint[("walking", "160")]["note"]
-    assert reprint[("walking", "160")]["value"] in original[("walking", "160")]["note"]  # the misprint is named
-
-
-def test_one_zero_velocity_row_is_reported_martinez_s_with_its_walking_160_ms(runs, tmp_path):
-    spec = zero_velocity_of_the_spec()
-    assert {a for a, _ in spec} == {"walking", "eating", "smoking"} and len(spec) == 18
-    entries = [
-        e for e in read_entries(default_literature()) if re.sub("[^a-z]", "", e["method"].lower()) == "zerovelocity"
-    ]
-    assert {(e["method"], e["citation"]) for e in entries} == {("Zero-velocity", entries[0]["citation"])}
-    assert "Martinez" in entries[0]["citation"]
-    by_cell = {(e["action"], e["metric"]): e for e in entries}
-    assert len(by_cell) == len(entries) == 24  # four actions, six horizons, each once
-    for key, value in spec.items():
-        assert by_cell[key]["value"] == value, key
-    assert "0.86" in by_cell[("walking", "160")]["note"] and "typo" in by_cell[("walking", "160")]["note"]
-
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
-    table = pd.read_csv(tmp_path / "out" / "table3.csv")
-    reported = table[table["source"] == "reported"]
-    zero = reported[reported["label"].str.lower().str.replace("[^a-z]", "", regex=True) == "zerovelocity"]
-    assert len(zero) == 1 and zero.iloc[0]["walking/160"] == pytest.approx(float(spec[("walking", "160")]))
-    for action in ("walking", "eating", "smoking", "discussion"):
-        assert all(zero.iloc[0][f"{action}/{ms}/status"] == "reported" for ms in HORIZONS_MS), action
-    markdown = (tmp_path / "out" / "table3.md").read_text()
-    assert markdown.count("| Zero-velocity (reported)") == 1
-    assert markdown_cells(markdown, "Zero-velocity (reported)")["walking 160"] == spec[("walking", "160")]
-    table_note = next(line for line in markdown.splitlines() if line.startswith("Reported rows:"))
-    assert "0.86" in table_note and "typo" in table_note and "Martinez" in table_note
-
-
-def test_tables_2_and_3_show_every_published_horizon_even_where_a_computed_row_lacks_it(tmp_path):
-    runs = tmp_path / "runs"
-    short = {"walking": {ms: EULER[ms] for ms in HORIZONS_MS[:4]}}  # up to 400 ms
-    fake_run(runs, "h36m_mixmatch", "mixmatch", "h36m", 0, euler_error=short)
-    published = {e["metric"] for e in read_entries(default_literature()) if e["table"] in ("table2", "table3")}
-    assert published == set(HORIZONS_MS)
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
-    for name in ("table2", "table3"):
-        table = pd.read_csv(tmp_path / "out" / f"{name}.csv")
-        for _, row in table[table["source"] == "reported"].iterrows():
-            for action in ("walking", "eating", "smoking", "discussion"):
-                assert all(row[f"{action}/{ms}/status"] == "reported" for ms in HORIZONS_MS), (
-                    name,
-                    row["label"],
-                    action,
-                )
-        mixmatch = table[(table["source"] == "computed") & (table["method"] == "mixmatch")].iloc[0]
-        assert mixmatch["walking/400"] == pytest.approx(EULER["400"])
-        assert (
-            mixmatch["walking/1000/status"] == "unavailable"
-            and "euler_error.walking.1000 is absent" in mixmatch["notes"]
-        )
-        markdown = (tmp_path / "out" / f"{name}.md").read_text()
-        published_row = markdown_cells(markdown, "Mix-and-Match (reported)")
-        assert all(
-            published_row[f"{action} {ms}"][:1].isdigit() for action in ("walking", "discussion") for ms in HORIZONS_MS
-        )
-        assert markdown_cells(markdown, "Mix-and-Match |")["walking 1000"].startswith("unavailable [")  # says why
-
-
-def test_table1_says_the_paper_s_elbo_and_diversity_are_not_in_our_units(runs, tmp_path):
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
-    markdown = (tmp_path / "out" / "table1.md").read_text()
-    note = next(line for line in markdown.splitlines() if line.startswith("Reported rows:"))
-    assert "ELBO" in note and "Diversity" in note and "sum per test sequence" in note and "orderings" in note
-    table = pd.read_csv(tmp_path / "out" / "table1.csv")
-    assert all(note.removeprefix("Reported rows: ") in notes for notes in table[table["source"] == "reported"]["notes"])
-    assert "Reported rows:" in (tmp_path / "out" / "table1.tex").read_text()
-    assert main(["--runs", str(runs), "--out", str(tmp_path / "none"), "--no-figures", "--literature", ""]) == 0
-    assert "Reported rows:" not in (tmp_path / "none" / "table1.md").read_text()  # no reported rows, no note on them
 
 
 def test_table1_shows_real_motion_and_zero_velocity_as_reference_rows(runs, tmp_path):

@@ -13,7 +13,7 @@ import statistics as stats
 from pathlib import Path
 
 import pytest
-from test_reports import fake_run
+from report_runs import fake_run
 
 from stochmotion.reports.discovery import collect
 from stochmotion.reports.summary import FRACTIONS, SUMMARY_JSON, SUMMARY_MD, summarise, write_summary

@@ -1,33 +1,12 @@
-"""Device handling, checked without a GPU: every scheme's steps and sampling, and the metrics, on `meta`.
+"""Device handling, checked without a GPU: every scheme's steps and sampling on `meta`.
 
 The model and the batch are moved to PyTorch's `meta` device (shapes, dtypes and devices, no
 data), where a training step (forward, losses, backward, Adam's step), a validation step,
 `initial_states` and `sample` (K samples, index sets, per-step noise, teacher-forcing coins) run
 for every scheme of conf/conditioning/, its ablations included (`stochmotion.methods.schemes`,
-composed as train.py composes them, so a new scheme is checked without a change here).
-
-`meta` rather than `FakeTensorMode` with device "cuda": on this CPU build of torch the fake CUDA
-tensors cannot even initialise a layer (`nn.init` draws through a CUDA generator: "PyTorch is
-not linked with support for cuda devices"), a fake tensor's `.cpu()` succeeds silently, and
-FakeTensorMode ignores a CPU generator given to a CUDA draw. Meta refuses to mix a non-scalar
-CPU tensor into a meta op ("Tensor on device cpu is not on the expected device meta!") and
-refuses every host read (`.item()`, `float()`, `bool()`, `.cpu()`, `.numpy()`, `.tolist()`), as
-a GPU would (a GPU answers the reads with a host synchronisation).
-
-Meta alone misses three things, which `DeviceGuard` (a TorchFunctionMode around the calls)
-adds, each failing with the op and the place in the code (file:line in function, innermost
-first, the two callers after it):
-
-- a tensor made on the host (`torch.randn(n)` without `device=`) that never meets a meta
-  tensor, or meets one where meta lets a CPU tensor through (`gather`'s index): every result and
-  every non-scalar input of an op must be on the model's device (`.to(device)` of a host
-  constant, e.g. the skeleton's offsets, is an upload and allowed);
-- a draw from a generator of another device: meta's random ops ignore their generator, and no
-  generator of the meta device can be made ("META device type not an accelerator"); the guard
-  compares the generator's `device` with the model's, and `MetaGenerator` (a CPU generator
-  that reports the meta device, harmless since meta draws nothing) stands for a generator on
-  the model's device where the code takes one (Mix-and-Match's `shared_generator`);
-- a host read that meta would answer without complaint (`repr`/`format` of a device tensor).
+composed as train.py composes them, so a new scheme is checked without a change here). Why
+`meta`, and what `DeviceGuard` adds to it: tests/device_guard.py. The metrics on the device:
+tests/model/test_device_metrics.py.
 
 Negative tests plant each kind of fault (a CPU `torch.randn` in a scheme hook, `.item()` in
 the losses, `.cpu()` in the forward kinematics, Mix-and-Match's former read of its curriculum
@@ -45,205 +24,53 @@ What cannot run on the device, and why:
 - The forward kinematics' offset cache does run: `Skeleton.offsets_like` uploads the offsets
   once per (device, dtype) and caches the copy. Under FakeTensorMode it could not (a fake tensor
   would be cached in the module-level skeleton, outside its mode); on meta the cached copy is
-  a meta tensor, which the fixture `forget_meta_offsets` removes from the shared skeletons.
+  a meta tensor, which the fixture `forget_meta_offsets` (tests/device_guard.py) removes from
+  the shared skeletons.
 - The compiled path (`model.compile`) is not run: inductor generates no kernels for meta.
 - Host-side by design, not per step: `noise_weight_norms` and `noise_weight_ratio` (Python
   floats for the reports), `in_final_form` (read once per checkpoint).
-- Metrics that validate the values of their inputs with `bool(...)` (a host read): `CMD` (the
-  action classes), `ConditionalInceptionScore` (rows summing to 1), `ModeCoverage` (the labels;
-  its `torch.bincount` also has a data-dependent size); `mode_labels` (numpy's nearest mode) and
-  `multimodal_indices` / `multimodal_futures` (`nonzero` and `tolist`: sizes that depend on the
-  data). Evaluation runs all of them on the host anyway (on the float32 arrays it saves,
-  `stochmotion.evaluation.scoring`; the training curves copy to the CPU first,
-  `stochmotion.evaluation.curves`). `test_metrics_read_on_the_host` pins the reads down, so a
-  metric that loses them moves to the device list.
 """
 
 from __future__ import annotations
 
 import functools
 import numbers
-import traceback
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any, cast
 
 import pytest
 import torch
+from device_guard import (  # forget_meta_offsets: autouse, imported to apply here
+    CHECKOUT,
+    META,
+    B,
+    DeviceError,
+    DeviceGuard,
+    H,
+    J,
+    K,
+    MetaGenerator,
+    T,
+    forget_meta_offsets,  # noqa: F401
+    t,
+)
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from torch import Tensor
-from torch.overrides import TorchFunctionMode
 
 from stochmotion import methods
-from stochmotion import metrics as M
 from stochmotion.conditioning import Conditioning
 from stochmotion.geometry import quat_normalize
 from stochmotion.mixmatch import MixAndMatch
 from stochmotion.model import Backbone
-from stochmotion.skeleton import CMU_SKELETON, H36M_SKELETON
 from stochmotion.training.callbacks import RNGState
 
-CHECKOUT = Path(__file__).resolve().parents[2]
-THIS = Path(__file__).resolve()
 CONF = CHECKOUT / "conf"
 SCHEMES = methods.schemes(conf=CONF, ablations=True)  # every conf/conditioning/*.yaml, ablations too
-META = torch.device("meta")
-B, t, T, J, H, K = 3, 5, 7, 32, 16, 4
-
-# Reads of device memory into the host: a synchronisation on a GPU, an error on meta.
-HOST_READS = frozenset(
-    {
-        "item",
-        "tolist",
-        "numpy",
-        "cpu",
-        "__float__",
-        "__int__",
-        "__bool__",
-        "__index__",
-        "__complex__",
-        "__array__",
-        "__repr__",
-        "__str__",
-        "__format__",
-    }
-)
-TRANSFERS = frozenset({"to", "copy_", "cuda", "type_as"})  # may take a host tensor: an upload
-# Reads of a tensor's metadata (properties, sizes), held on the host whatever the device.
-METADATA = frozenset(
-    {"__get__", "__set__", "size", "dim", "ndimension", "numel", "nelement", "stride", "is_contiguous"}
-)
-RANDOM = frozenset(
-    {
-        "rand",
-        "randn",
-        "randint",
-        "randperm",
-        "rand_like",
-        "randn_like",
-        "randint_like",
-        "bernoulli",
-        "bernoulli_",
-        "multinomial",
-        "normal",
-        "normal_",
-        "uniform_",
-        "exponential_",
-        "random_",
-    }
-)
-GUARD_FRAMES = frozenset({"__torch_function__", "_fail", "place"})
-
-
-class DeviceError(AssertionError):
-    """A tensor, a generator or a read on the wrong side of the device boundary, with its place."""
-
-
-class MetaGenerator(torch.Generator):
-    """A generator "on the meta device": a CPU generator reporting meta (meta ops draw nothing).
-
-    No generator of the meta device can be made, and meta's random ops ignore the one they are
-    given; the guard reads `device` at the Python call, where this object is still itself.
-    """
-
-    @property
-    def device(self) -> torch.device:  # type: ignore[override]
-        return META
-
-
-def place() -> str:
-    """The innermost frames of the checkout on the stack (library frames skipped), innermost first."""
-    frames = []
-    for frame in reversed(traceback.extract_stack()):
-        if frame.filename.startswith("<"):  # <frozen runpy>, <string>
-            continue
-        path = Path(frame.filename).resolve()
-        if CHECKOUT not in path.parents or ".venv" in path.parts:
-            continue
-        if path == THIS and frame.name in GUARD_FRAMES:
-            continue
-        frames.append(f"{path.relative_to(CHECKOUT)}:{frame.lineno} in {frame.name}")
-        if len(frames) == 3:
-            break
-    return " <- ".join(frames) or "(no frame of the checkout)"
-
-
-def describe(func: Callable) -> str:
-    name = getattr(func, "__name__", repr(func))
-    owner = getattr(func, "__qualname__", name).rpartition(".")[0]
-    if owner in ("_VariableFunctionsClass", ""):
-        return f"torch.{name}"
-    if owner in ("TensorBase", "Tensor"):
-        return f"Tensor.{name}"
-    return f"{getattr(func, '__module__', None) or 'torch'}.{name}"
-
-
-def leaves(value: Any) -> Iterator[Any]:
-    if isinstance(value, (list, tuple)):
-        for item in value:
-            yield from leaves(item)
-    elif isinstance(value, dict):
-        for item in value.values():
-            yield from leaves(item)
-    else:
-        yield value
-
-
-class DeviceGuard(TorchFunctionMode):
-    """Fails, naming the place, on a host tensor, a generator of another device or a host read.
-
-    host_scalars: allow 0-d host tensors (Adam's step count). `draws` records the random
-    draws taken, (op, result shape), so a test can check that they happened on the device.
-    """
-
-    def __init__(self, device: torch.device, host_scalars: bool = False):
-        super().__init__()
-        self.device, self.host_scalars = device, host_scalars
-        self.draws: list[tuple[str, tuple[int, ...]]] = []
-
-    def _fail(self, message: str) -> None:
-        raise DeviceError(f"{self.device} device check: {message} at {place()}")
-
-    def __torch_function__(self, func, types, args=(), kwargs=None):
-        kwargs = kwargs or {}
-        name, inputs = getattr(func, "__name__", ""), list(leaves((args, kwargs)))
-        first = args[0] if args else None
-        if name in HOST_READS and isinstance(first, Tensor) and first.device == self.device:
-            self._fail(f"host read {describe(func)} of a {self.device} tensor {tuple(first.shape)}")
-        for generator in inputs:
-            if isinstance(generator, torch.Generator) and generator.device != self.device:
-                self._fail(f"{describe(func)} draws from a {generator.device} generator for the {self.device} model")
-        if name not in TRANSFERS and name not in METADATA:
-            for x in inputs:
-                if isinstance(x, Tensor) and x.device != self.device and x.dim() > 0:
-                    self._fail(f"{describe(func)} is given a {x.device} tensor {tuple(x.shape)}")
-        try:
-            out = func(*args, **kwargs)
-        except DeviceError:
-            raise
-        except Exception as error:  # meta's own refusals: a mixed device, a copy out of meta
-            message = (str(error).strip().splitlines() or [type(error).__name__])[0]
-            raise DeviceError(f"{self.device} device check: {describe(func)} failed: {message} at {place()}") from error
-        for x in leaves(out):
-            if isinstance(x, Tensor) and x.device != self.device and not (self.host_scalars and x.dim() == 0):
-                self._fail(f"{describe(func)} made a {x.device} tensor {tuple(x.shape)}")
-        if name in RANDOM and isinstance(out, Tensor):
-            self.draws.append((name, tuple(out.shape)))
-        return out
 
 
 # ------------------------------------------------------------------------------------ helpers
-
-
-@pytest.fixture(autouse=True)
-def forget_meta_offsets() -> Iterator[None]:
-    """The skeletons are module-level singletons: drop the meta copies their offset cache gains."""
-    yield
-    for skeleton in (H36M_SKELETON, CMU_SKELETON):
-        for key in [key for key in skeleton._offsets_cache if key[0] == META]:
-            del skeleton._offsets_cache[key]
 
 
 @functools.cache
@@ -535,76 +362,3 @@ def test_every_scheme_is_checked() -> None:
     assert set(SCHEMES) >= {"mixmatch", "yan", "walker", "barsoum", "none"} | set(methods.schemes(conf=CONF))
     for name in SCHEMES:
         assert isinstance(build(name).conditioning, Conditioning)
-
-
-# ------------------------------------------------------------------------------ the metrics
-
-
-def _positions(*shape: int) -> Tensor:
-    return torch.randn(*shape, J, 3, device=META)
-
-
-def _quaternions(*shape: int) -> Tensor:
-    return quat_normalize(torch.randn(*shape, J, 4, device=META))
-
-
-# Metric: (build it, the inputs of one update); inputs made on the device.
-DEVICE_METRICS: dict[str, tuple[Callable[[], Any], Callable[[], tuple]]] = {
-    "Diversity": (M.Diversity, lambda: (_quaternions(B, K, T),)),
-    "APD": (M.APD, lambda: (_positions(B, K, T),)),
-    "LatentDiversity": (M.LatentDiversity, lambda: (torch.randn(B, K, H, device=META),)),
-    "ADE": (M.ADE, lambda: (_positions(B, K, T), _positions(B, T))),
-    "FDE": (M.FDE, lambda: (_positions(B, K, T), _positions(B, T))),
-    "MMADE": (M.MMADE, lambda: (_positions(B, K, T), [_positions(m, T) for m in (1, 2, 3)])),
-    "MMFDE": (M.MMFDE, lambda: (_positions(B, K, T), [_positions(m, T) for m in (1, 2, 3)])),
-    "ELBO": (M.ELBO, lambda: (torch.rand(B, device=META), torch.rand(B, device=META))),
-    "EulerAngleError": (
-        lambda: M.EulerAngleError(T),
-        lambda: (torch.randn(B, K, T, 99, device=META), torch.randn(B, T, 99, device=META)),
-    ),
-    "Quality": (M.Quality, lambda: (torch.randn(B, device=META), torch.rand(B, device=META) > 0.5)),
-}
-# Metric: (build it, the inputs of one update, the host read that keeps it off the device).
-HOST_METRICS: dict[str, tuple[Callable[[], Any], Callable[[], tuple], str]] = {
-    "CMD": (
-        lambda: M.CMD(n_frames=T, num_classes=2),
-        lambda: (_positions(B, K, T), _positions(B, T), torch.zeros(B, dtype=torch.long, device=META)),
-        "__bool__",
-    ),
-    "ConditionalInceptionScore": (
-        M.ConditionalInceptionScore,
-        lambda: (torch.rand(B, K, 5, device=META).softmax(-1),),
-        "__bool__",
-    ),
-    "ModeCoverage": (M.ModeCoverage, lambda: (torch.zeros(B, K, dtype=torch.long, device=META),), "__bool__"),
-    # its update refuses non-finite features, a read of each batch
-    "FrechetDistance": (lambda: M.FrechetDistance(H), lambda: (torch.randn(B, H, device=META), True), "__bool__"),
-}
-
-
-def test_every_metric_is_placed() -> None:
-    """Every torchmetrics class of stochmotion.metrics is checked on the device or pinned to the host."""
-    classes = {name for name in M.__all__ if isinstance(getattr(M, name), type)}
-    assert classes == set(DEVICE_METRICS) | set(HOST_METRICS)
-
-
-@pytest.mark.parametrize("name", DEVICE_METRICS)
-def test_metric_on_the_device(name: str) -> None:
-    make, inputs = DEVICE_METRICS[name]
-    metric = make().to(META)
-    with DeviceGuard(META):
-        metric.update(*inputs())
-        metric.update(*inputs())
-        result = metric.compute()
-    values = list(leaves(result))
-    assert values and all(isinstance(v, Tensor) and v.device == META for v in values), name
-    assert all(state.device == META for state in metric.metric_state.values() if isinstance(state, Tensor))
-
-
-@pytest.mark.parametrize("name", HOST_METRICS)
-def test_metrics_read_on_the_host(name: str) -> None:
-    make, inputs, read = HOST_METRICS[name]
-    metric = make().to(META)
-    with pytest.raises(DeviceError, match=rf"host read Tensor\.{read} .* at metrics/"):
-        with DeviceGuard(META):
-            metric.update(*inputs())
