@@ -351,27 +351,56 @@ def load_or_train(
         device=device,
         progress=progress,
     )
-    classifier.metadata = {
-        "kind": "action_classifier",
-        "format_version": FORMAT_VERSION,
+    classifier.metadata = trained_metadata(
+        "action_classifier",
+        FORMAT_VERSION,
+        key,
+        classifier,
+        curve,
+        data["val"],
+        seed,
+        classes,
+        started,
+        label_source=label_source,
+        joints=list(inputs.joints),
+        input=inputs.describe(),
+        config=config.to_dict(),
+        data=identity,
+        windows=counts,
+    )
+    return save_classifier(classifier, directory, curve, retrain)
+
+
+def trained_metadata(
+    kind: str,
+    format_version: int,
+    key: str,
+    classifier: ActionClassifier,
+    curve: list[dict],
+    scored: tuple[torch.Tensor, torch.Tensor],
+    seed: int,
+    classes: Sequence[str],
+    started: float,
+    **details,
+) -> dict:
+    """A freshly trained classifier's metadata.json: what every classifier records (its kind and
+    cache key, the final accuracies, per class on the `scored` (clips, labels), the curve, the seed, the classes,
+    the wall time since `started` and torch's version), with the `details` of its kind."""
+    return {
+        "kind": kind,
+        "format_version": format_version,
         "key": key,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "held_out_accuracy": curve[-1]["val_accuracy"],
-        "held_out_accuracy_per_class": per_class_accuracy(classifier, *data["val"]),
+        "held_out_accuracy_per_class": per_class_accuracy(classifier, *scored),
         "train_accuracy": curve[-1]["train_accuracy"],
         "curve": curve,
         "seed": int(seed),
-        "label_source": label_source,
         "classes": list(classes),
-        "joints": list(inputs.joints),
-        "input": inputs.describe(),
-        "config": config.to_dict(),
-        "data": identity,
-        "windows": counts,
+        **details,
         "wall_time_s": time.perf_counter() - started,
         "torch_version": torch.__version__,
     }
-    return save_classifier(classifier, directory, curve, retrain)
 
 
 def save_classifier(

@@ -52,7 +52,6 @@ import os
 import time
 from collections import Counter
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -64,9 +63,9 @@ from stochmotion.data.prepare import PreparedRelease
 from stochmotion.evaluators.action import (
     ActionClassifier,
     ActionClassifierConfig,
-    per_class_accuracy,
     save_classifier,
     train_action_classifier,
+    trained_metadata,
 )
 from stochmotion.evaluators.common import METADATA_FILE, MODEL_FILE, random_indices
 
@@ -278,31 +277,30 @@ def load_or_train_position_classifier(
         device=device,
         progress=progress,
     )
-    classifier.metadata = {
-        "kind": "position_action_classifier",
-        "format_version": FORMAT_VERSION,
-        "key": key,
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "held_out_accuracy": curve[-1]["val_accuracy"],
-        "held_out_accuracy_per_class": per_class_accuracy(classifier, held_out.positions, held_out.labels),
-        "held_out": (
+    classifier.metadata = trained_metadata(
+        "position_action_classifier",
+        FORMAT_VERSION,
+        key,
+        classifier,
+        curve,
+        (held_out.positions, held_out.labels),
+        seed,
+        classes,
+        started,
+        held_out=(
             "the true futures of every position-protocol test window (S9, S11); the default sizes "
             "were chosen among four with it in sight, no epoch is selected by it"
         ),
-        "train_accuracy": curve[-1]["train_accuracy"],
-        "curve": curve,
-        "seed": int(seed),
-        "classes": list(classes),
-        "config": config.to_dict(),
-        "input": f"protocol positions (N, {N_FRAMES}, {N_JOINTS}, 3), metres, root-relative, root dropped, 50 Hz",
-        "features": f"fc7 activations (N, {config.hidden})",
-        "fid_note": FID_NOTE,
-        "data": {
+        config=config.to_dict(),
+        input=f"protocol positions (N, {N_FRAMES}, {N_JOINTS}, 3), metres, root-relative, root dropped, 50 Hz",
+        features=f"fc7 activations (N, {config.hidden})",
+        fid_note=FID_NOTE,
+        data={
             "release": release.name,
             "source_sha256": release.manifest["source_sha256"],
             "release_cache_key": release.manifest["cache_key"],
         },
-        "clips": {
+        clips={
             "train": {
                 "clips": len(train.labels),
                 "clips_available": n_available,
@@ -311,9 +309,7 @@ def load_or_train_position_classifier(
             },
             "held_out": {"clips": len(held_out.labels), "per_class": held_out.per_class(classes)},
         },
-        "wall_time_s": time.perf_counter() - started,
-        "torch_version": torch.__version__,
-    }
+    )
     return save_classifier(classifier, directory, curve, retrain)
 
 
