@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -26,7 +27,7 @@ from stochmotion import scales
 from stochmotion.drivers import reproduce
 from stochmotion.drivers.commands import multirun_command as train_command
 from stochmotion.drivers.protocol_steps import STEPS, steps_for
-from stochmotion.drivers.record import LOG_FILE, read_log, write_record
+from stochmotion.drivers.record import LOG_FILE, read_log, step_entry, write_record
 from stochmotion.drivers.sweeps import (
     available_sweeps,
     load_sweep,
@@ -341,3 +342,32 @@ def test_every_protocol_a_scale_may_name_has_its_reproduction_steps(tmp_path):
         assert any(str(run) in part for part in evaluate), evaluate  # the run it evaluates
         report = steps.report_command(tmp_path / "archive", tmp_path / "runs", tmp_path / "out", [])
         assert str(tmp_path / "archive") in report and str(tmp_path / "out") in report
+
+
+def test_a_record_keeps_an_earlier_sitting_s_invocations_and_gives_each_run_s_training_speed(tmp_path):
+    def sitting(name: str, method: str, iterations: int, wall_s: float) -> Path:
+        runs = tmp_path / name
+        run = runs / "h36m" / f"{method}-seed0"
+        run.mkdir(parents=True)
+        (run / "metrics.json").write_text(json.dumps({"global_step": iterations}))
+        command = ["python", "train.py", f"conditioning={method}", f"hydra.run.dir={run}"]
+        start = {"invocation": name, "event": "start", "command": name, "started": f"2026-01-0{len(name)}T00:00:00"}
+        step = {"invocation": name, **step_entry("train", "h36m", method, command, 0, wall_s, 0.0)}
+        end = {"invocation": name, "event": "end", "wall_s": wall_s + 1}
+        (runs / LOG_FILE).write_text("".join(json.dumps(e) + "\n" for e in (start, step, end)))
+        return runs
+
+    out = tmp_path / "out"
+    write_record(sitting("one", "yan", 1000, 400.0), out)
+    shutil.rmtree(tmp_path / "one")  # the first sitting's runs are gone; its record stays
+    json_path, md_path = write_record(sitting("second", "mixmatch", 3000, 600.0), out)
+    record = json.loads(json_path.read_text())
+    assert [i["invocation"] for i in record["invocations"]] == ["one", "second"]
+    assert all(i["finished"] for i in record["invocations"])
+    assert [s["method"] for s in record["steps"]] == ["yan", "mixmatch"]
+    assert record["training_speed"] == {
+        "h36m/yan": {"iterations": 1000, "wall_s": 400.0, "iterations_per_second": 2.5},
+        "h36m/mixmatch": {"iterations": 3000, "wall_s": 600.0, "iterations_per_second": 5.0},
+    }
+    assert "| h36m/yan | 1000 | 6.7 | 2.50 |" in md_path.read_text()
+    assert record["wall_s"]["per_method"] == {"h36m/yan": {"train": 400.0}, "h36m/mixmatch": {"train": 600.0}}

@@ -6,6 +6,14 @@ and per step (command, exit status, wall time), across all invocations; from it
 `OUT/reproduction.json` and `OUT/REPRODUCTION.md` give the exact commands, the git commit, the
 machine and the wall times per dataset, method and step (`git_state` and `machine`:
 `stochmotion.project`, which every other record reads them from too).
+
+The record is cumulative: the invocations and steps of an OUT/reproduction.json already there
+that the log no longer holds (an earlier sitting's runs folder, another machine's) are kept
+beside the log's, so a report made in parts names every command that made it. Each training
+step gets its run's `iterations` (metrics.json's global_step, read from the run when the record
+is written), and the record's `training_speed` gives, per run, iterations over the wall time of
+its train and resume commands (whole commands: start-up, data, validation and checkpoints
+included; the runs of `--jobs N` side by side, each on its share of the cores).
 """
 
 from __future__ import annotations
@@ -17,7 +25,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
-from stochmotion.files import shown, shown_in
+from stochmotion.files import shown, shown_in, write_text_atomically
 from stochmotion.project import project_root
 
 LOG_FILE = "reproduction_log.jsonl"
@@ -55,11 +63,74 @@ def read_log(runs: Path) -> list[dict]:
     return entries
 
 
+TRAINING_STEPS = ("train", "resume")
+RUN_OPTIONS = ("hydra.run.dir=", "resume=")  # where a train / resume command names its run
+
+
+def trained_run(command: str) -> Path | None:
+    """The run directory a train.py command trains into (or resumes), if it names one."""
+    for word in shlex.split(command):
+        for option in RUN_OPTIONS:
+            if word.startswith(option):
+                return Path(word[len(option) :])
+    return None
+
+
+def with_iterations(step: dict) -> dict:
+    """A training step with its run's `iterations` (global_step of RUN/metrics.json) where the run
+    is readable and the step has none yet; any other step as it is."""
+    if step.get("step") not in TRAINING_STEPS or "iterations" in step or step.get("returncode") != 0:
+        return step
+    run = trained_run(step["command"])
+    try:
+        iterations = json.loads((run / "metrics.json").read_text())["global_step"] if run else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return step
+    return {**step, "iterations": iterations} if isinstance(iterations, int) else step
+
+
+def training_speed(steps: Sequence[dict]) -> dict:
+    """Per run (`dataset/method`) whose every training step succeeded and knows its iterations:
+    the iterations, the wall time of its train and resume commands, and their ratio."""
+    per_run: dict = defaultdict(list)
+    for step in steps:
+        if step.get("step") in TRAINING_STEPS and step["dataset"]:
+            per_run[f"{step['dataset']}/{step['method']}"].append(step)
+    speeds = {}
+    for key, trained in per_run.items():
+        if all(step["returncode"] == 0 and "iterations" in step for step in trained):
+            iterations, wall_s = max(step["iterations"] for step in trained), sum(step["wall_s"] for step in trained)
+            speeds[key] = {
+                "iterations": iterations,
+                "wall_s": round(wall_s, 1),
+                "iterations_per_second": round(iterations / wall_s, 3) if wall_s > 0 else None,
+            }
+    return speeds
+
+
+def earlier_entries(record: Path, logged: set[str]) -> list[dict]:
+    """The log entries of an earlier OUT/reproduction.json's invocations that the log lacks."""
+    try:
+        earlier = json.loads(record.read_text())
+    except (OSError, ValueError):
+        return []
+    entries: list[dict] = []
+    for invocation in earlier.get("invocations", []):
+        if invocation.get("invocation") in logged:
+            continue
+        start = {k: v for k, v in invocation.items() if k not in ("wall_s", "finished")}
+        entries.append(start)
+        if invocation.get("finished"):
+            entries.append({"event": "end", "invocation": invocation["invocation"], "wall_s": invocation["wall_s"]})
+    earlier_steps = [step for step in earlier.get("steps", []) if step.get("invocation") not in logged]
+    return entries + earlier_steps
+
+
 def summarise(entries: list[dict]) -> dict:
     """Invocations, and wall times per dataset, method and step over all of them."""
     invocations = {e["invocation"]: e for e in entries if e.get("event") == "start"}
     ends = {e["invocation"]: e for e in entries if e.get("event") == "end"}
-    steps = [e for e in entries if e.get("event") == "step"]
+    steps = sorted((with_iterations(e) for e in entries if e.get("event") == "step"), key=lambda e: e["started"])
     per_method: dict = defaultdict(lambda: defaultdict(float))
     per_dataset: dict = defaultdict(float)
     for e in steps:
@@ -78,15 +149,19 @@ def summarise(entries: list[dict]) -> dict:
             "per_method": {k: {s: round(t, 1) for s, t in v.items()} for k, v in per_method.items()},
         },
         "failed_steps": [e for e in steps if e["returncode"] != 0],
+        "training_speed": training_speed(steps),
     }
 
 
 def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
-    """OUT/reproduction.json and OUT/REPRODUCTION.md from the log of every invocation."""
-    summary = summarise(read_log(runs))
-    out.mkdir(parents=True, exist_ok=True)
+    """OUT/reproduction.json and OUT/REPRODUCTION.md from the log of every invocation, with an
+    earlier record's invocations that the log lacks (see the module docstring)."""
     json_path, md_path = out / "reproduction.json", out / "REPRODUCTION.md"
-    json_path.write_text(json.dumps(summary, indent=1) + "\n")
+    log = read_log(runs)
+    logged = {e["invocation"] for e in log if "invocation" in e}
+    summary = summarise(earlier_entries(json_path, logged) + log)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomically(json_path, json.dumps(summary, indent=1) + "\n")
     minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731
     wall = summary["wall_s"]
     elapsed = sum(inv["wall_s"] for inv in summary["invocations"] if inv.get("wall_s") is not None)
@@ -128,6 +203,24 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
         lines.append(f"| {key} | " + " | ".join(cells) + f" | {minutes(sum(steps.values()))} |")
     for dataset, seconds in sorted(wall["per_dataset"].items()):
         lines.append(f"| **{dataset}** |" + " |" * len(STEP_NAMES) + f" {minutes(seconds)} |")
+    if summary["training_speed"]:
+        lines += [
+            "",
+            "## Training speed",
+            "",
+            "Iterations over the wall time of each run's train and resume commands (start-up, data, "
+            "validation and checkpoints included):",
+            "",
+            "| dataset / method | iterations | minutes | it/s |",
+            "|---|---|---|---|",
+        ]
+        for key, speed in sorted(summary["training_speed"].items()):
+            rate = speed["iterations_per_second"]
+            lines.append(
+                f"| {key} | {speed['iterations']} | {minutes(speed['wall_s'])} | "
+                + (f"{rate:.2f}" if rate is not None else "")
+                + " |"
+            )
     lines += ["", "## Steps", "", "Every command, in order, with its exit status and wall time:", ""]
     for e in summary["steps"]:
         lines.append(
@@ -139,5 +232,5 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
             f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'], project_root(()))}`"
             for e in summary["failed_steps"]
         ]
-    md_path.write_text("\n".join(lines) + "\n")
+    write_text_atomically(md_path, "\n".join(lines) + "\n")
     return json_path, md_path
