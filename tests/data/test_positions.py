@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from conftest import H36M_CONSTANT, release_rows, write_release
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
@@ -18,6 +19,7 @@ from stochmotion import geometry as g
 from stochmotion.data import position_facts, positions
 from stochmotion.data.__main__ import main as data_cli
 from stochmotion.data.datamodule import MotionDataModule, release_rows_to_quat
+from stochmotion.data.position_kinematics import kinematic_subset
 from stochmotion.data.prepare import LeakageWarning, MissingFilesWarning, PrepareSettings, load_release
 from stochmotion.data.protocols import standard_windows
 from stochmotion.skeleton import H36M_SKELETON
@@ -375,3 +377,23 @@ def test_the_windows_export_refuses_a_path_that_is_not_csv(tmp_path, capsys):
         == 1
     )
     assert "written as CSV" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["quaternions", "rows"])
+def test_the_kept_joints_chain_gives_the_whole_skeleton_s_positions_bit_for_bit(kind):
+    skeleton = H36M_SKELETON
+    generator = torch.Generator().manual_seed(3)
+    if kind == "quaternions":
+        motion = F.normalize(torch.randn(2, 7, skeleton.n_joints, 4, dtype=torch.float64, generator=generator), dim=-1)
+        rotations = g.quat_to_rotmat(motion)
+    else:
+        motion = 0.4 * torch.randn(2, 7, 3 + 3 * skeleton.n_joints, dtype=torch.float64, generator=generator)
+        rotations = g.expmap_to_rotmat(motion[..., 3:].unflatten(-1, (skeleton.n_joints, 3)))
+    initial = g.expmap_to_rotmat(torch.tensor([[0.1, -0.7, 0.2], [0.0, 2.0, 0.3]], dtype=torch.float64))
+    root = positions.root_orientations(rotations[..., 0, :, :], initial)
+    whole = skeleton.forward_kinematics_rotmat(torch.cat((root.unsqueeze(-3), rotations[..., 1:, :, :]), dim=-3))
+    kept = whole[..., list(positions.JOINTS), :]
+    expected = (kept - kept[..., :1, :])[..., 1:, :]
+    assert torch.equal(positions.protocol_positions(motion, initial=initial), expected)
+    subset, chain, where = kinematic_subset(skeleton)
+    assert len(chain) < skeleton.n_joints and [chain[i] for i in where] == list(positions.JOINTS)

@@ -37,18 +37,18 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from stochmotion.data.position_kinematics import JOINTS, kept_positions, protocol_positions, root_orientations
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings
 from stochmotion.data.releases import release_layout
-from stochmotion.geometry import expmap_to_rotmat, quat_to_rotmat
+from stochmotion.geometry import expmap_to_rotmat
 from stochmotion.metrics.displacement import MULTIMODAL_THRESHOLD
-from stochmotion.skeleton import H36M_POSITION_JOINTS, H36M_SKELETON, Skeleton
+from stochmotion.skeleton import H36M_SKELETON, Skeleton
 
 DATASET = "h36m_positions"  # the data module's name for this protocol
 RELEASE = "h36m"  # the release it is built from
 
-#: the 17 kept joints, as indices of the 32-joint skeleton (SPEC 2.1); the root first
-JOINTS = H36M_POSITION_JOINTS
-#: the protocol's tree over the 17 (its shoulders, 11 and 14, re-attached to the thorax, 8)
+#: the protocol's tree over the 17 kept joints (`JOINTS`, indices of the 32-joint skeleton of
+#: SPEC 2.1, root first): its shoulders, 11 and 14, re-attached to the thorax, 8
 PARENTS = (-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 9, 8, 11, 12, 8, 14, 15)
 #: the protocol's names of the 17 joints (VideoPose3D's)
 NAMES = (
@@ -91,68 +91,6 @@ SETTINGS = PrepareSettings(
     excluded_sequences=LEFT_OUT,
     duplicates="drop_test",
 )
-
-
-def protocol_positions(
-    motion: torch.Tensor | np.ndarray,
-    skeleton: Skeleton = H36M_SKELETON,
-    initial: torch.Tensor | None = None,
-    integrate_root: bool = True,
-) -> torch.Tensor:
-    """The protocol's positions of consecutive frames: (..., F, 3 + 3J) release rows or
-    (..., F, J, 4) quaternions -> (..., F, 16, 3), metres, relative to the root, the root dropped.
-
-    The root's rotations are increments, integrated from `initial` ((..., 3, 3), the orientation
-    before the first frame; None: the identity), e.g. a window's future continued from its last
-    observed frame (`last_observed_orientations`). `integrate_root=False` reads each frame's
-    root rotation as it stands (the body's own frame, heading and tilt removed). Rows give
-    float64, quaternions their dtype.
-    """
-    return _kept_positions(motion, skeleton, initial, integrate_root)[..., 1:, :]
-
-
-def root_orientations(increments: torch.Tensor, initial: torch.Tensor | None = None) -> torch.Tensor:
-    """(..., F, 3, 3) per-frame root rotations -> (..., F, 3, 3) orientations R_f = increment_f R_{f-1}.
-
-    R_{-1} = `initial` (..., 3, 3), or the identity. The matrices of `geometry` (SPEC 2.3),
-    composed as the release's reference code integrates its root.
-    """
-    dtype, device = increments.dtype, increments.device
-    orientation = torch.eye(3, dtype=dtype, device=device).expand(increments[..., 0, :, :].shape)
-    if initial is not None:
-        orientation = torch.as_tensor(initial, dtype=dtype, device=device).expand(orientation.shape)
-    orientations = []
-    for increment in increments.unbind(-3):
-        orientation = increment @ orientation
-        orientations.append(orientation)
-    return torch.stack(orientations, dim=-3)
-
-
-def _kept_positions(
-    motion: torch.Tensor | np.ndarray,
-    skeleton: Skeleton,
-    initial: torch.Tensor | None = None,
-    integrate_root: bool = True,
-) -> torch.Tensor:
-    """(..., F, 17, 3) positions of `JOINTS` relative to the root (the root's row is zero)."""
-    rotations = _rotations(torch.as_tensor(motion), skeleton)  # (..., F, J, 3, 3)
-    if integrate_root:
-        root = root_orientations(rotations[..., 0, :, :], initial)  # (..., F, 3, 3)
-        rotations = torch.cat((root.unsqueeze(-3), rotations[..., 1:, :, :]), dim=-3)
-    kept = skeleton.forward_kinematics_rotmat(rotations)[..., list(JOINTS), :]
-    return kept - kept[..., :1, :]
-
-
-def _rotations(motion: torch.Tensor, skeleton: Skeleton) -> torch.Tensor:
-    """(..., F, J, 3, 3) local rotations of release rows (float64) or quaternions (their dtype)."""
-    J = skeleton.n_joints
-    if motion.ndim >= 2 and motion.shape[-1] == 3 + 3 * J:
-        return expmap_to_rotmat(motion.double()[..., 3:].unflatten(-1, (J, 3)))
-    if motion.ndim >= 3 and motion.shape[-2:] == (J, 4):
-        return quat_to_rotmat(motion)
-    raise ValueError(
-        f"expected (..., F, {3 + 3 * J}) release rows or (..., F, {J}, 4) quaternions, got {tuple(motion.shape)}"
-    )
 
 
 # ------------------------------------------------------------------------------ test windows
@@ -375,9 +313,9 @@ def bone_lengths(skeleton: Skeleton = H36M_SKELETON, sequences: list[np.ndarray]
     On one skeleton a bone's length changes only where it spans a joint the protocol drops
     (the spine, over joint 11), by at most that joint's 0.1 mm offset.
     """
-    rest = _kept_positions(torch.zeros(1, 3 + 3 * skeleton.n_joints, dtype=torch.float64), skeleton)
+    rest = kept_positions(torch.zeros(1, 3 + 3 * skeleton.n_joints, dtype=torch.float64), skeleton)
     # The root's orientation moves no bone: each frame read as it stands, without integrating.
-    measured = [_lengths(_kept_positions(rows, skeleton, integrate_root=False)) for rows in sequences or []]
+    measured = [_lengths(kept_positions(rows, skeleton, integrate_root=False)) for rows in sequences or []]
     low = torch.cat(measured).amin(0) if measured else None
     high = torch.cat(measured).amax(0) if measured else None
     lengths = _lengths(rest)[0]
