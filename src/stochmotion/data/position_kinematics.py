@@ -1,10 +1,10 @@
 """The position protocol's forward kinematics (SPEC 4.4): release rows or quaternions -> the
 17 kept joints, root-relative (`stochmotion.data.positions` re-exports the public names).
 
-Only the joints that the kept ones hang from are converted and chained (`kinematic_subset`):
-each kept joint's position is the same sequence of operations on the same inputs as over the
-whole skeleton, so the result is bit for bit the full skeleton's, in about half the time and
-memory (a test compares them).
+Only the joints that the kept ones hang from (20 of Human3.6M's 32) are converted and chained
+(`kinematic_subset`): each kept joint's position is the same sequence of operations on the same
+inputs as over the whole skeleton, so the result is bit for bit the full skeleton's (a test
+compares them), in 0.6 of the time and memory.
 """
 
 from __future__ import annotations
