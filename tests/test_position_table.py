@@ -236,3 +236,21 @@ def test_the_literature_file_copies_every_published_row_of_the_position_protocol
     ]
     [note] = [r for r in ours if not r["method"]]  # the protocol and K of every number
     assert "h36m_positions_50hz_25_100" in note["note"] and "K = 50" in note["note"]
+
+
+def test_an_fid_from_another_classifier_is_left_out_and_named(tmp_path):
+    folder = tmp_path / "records"
+    shared = {"key": "k1", "held_out_accuracy": 0.41, "train_accuracy": 0.68}
+    for seed, values in WALKER.items():
+        classifier = shared if seed < 2 else shared | {"held_out_accuracy": 0.45}  # trained again elsewhere
+        write(folder, f"walker_seed{seed}.json", record("walker", seed, values) | {"fid_classifier": classifier})
+    weighed = shared | {"weights_sha256": "aa"}  # the same classifier, its weights' hash recorded
+    write(folder, "zero_velocity.json", record("zero_velocity", None, WALKER[0]) | {"fid_classifier": weighed})
+    rows, markdown, _ = made(folder, tmp_path)
+    walker = ours(rows, "walker")
+    assert float(walker["all/fid"]) == pytest.approx(expected([WALKER[0]["fid"], WALKER[1]["fid"]])[0])
+    assert walker["all/fid/n"] == "2" and float(walker["all/ade"]) == pytest.approx(
+        expected([v["ade"] for v in WALKER.values()])[0]
+    )
+    assert "FID left out of" in markdown and "walker_seed2" in markdown.split("FID left out of")[1].split("\n")[0]
+    assert "zero_velocity" not in markdown.split("FID left out of")[1].split("\n")[0]

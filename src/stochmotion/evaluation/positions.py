@@ -42,6 +42,7 @@ training seed, and the FID classifier with its held-out accuracy.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import shlex
 import sys
 import time
@@ -59,6 +60,7 @@ from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.data.position_facts import recorded, write_facts
 from stochmotion.evaluation.predictors import SPACES, BaselinePredictor, Predictor, load_run
 from stochmotion.evaluators.action import ActionClassifier
+from stochmotion.evaluators.common import MODEL_FILE
 from stochmotion.evaluators.position_action import load_or_train_position_classifier, position_features
 from stochmotion.files import atomic_path, shown_in
 from stochmotion.methods import conf_dir, strip_report
@@ -317,6 +319,9 @@ def main(argv: list[str] | None = None) -> int:
                 "train_accuracy",
             )
         }
+        # which weights: a classifier trained again elsewhere has the same key, not the same weights
+        weights = Path(classifier.metadata["directory"]) / MODEL_FILE
+        provenance["fid_classifier"]["weights_sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
     result = evaluate_positions(predictor, datamodule, args.k, args.chunk, args.seed, classifier)
     samples_file = args.out.parent / SAMPLES_FILE  # before the record, which marks the evaluation done
     args.out.parent.mkdir(parents=True, exist_ok=True)

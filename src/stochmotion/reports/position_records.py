@@ -111,3 +111,25 @@ def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
         (label.split(" (")[0] + (f", {representation}" if labels.count(label) > 1 else ""), path)
         for (label, representation), (_, path) in sorted(chosen.items())
     ]
+
+
+def classifier_of(record: dict) -> tuple:
+    """What tells two FID classifiers apart in the records: the cache key and the accuracies
+    (every record has them), and the weights' sha256 where the record gives it."""
+    fid = record.get("fid_classifier") or {}
+    return fid.get("key"), fid.get("held_out_accuracy"), fid.get("train_accuracy"), fid.get("weights_sha256")
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    return a[:3] == b[:3] and (a[3] is None or b[3] is None or a[3] == b[3])
+
+
+def other_classifiers(records: Sequence[dict]) -> list[dict]:
+    """The records whose FID comes from another classifier than the one most records share (on a
+    tie, the first record's in the order given): their FIDs cannot stand beside the others'."""
+    with_fid = [r for r in records if (r.get("metrics") or {}).get("all", {}).get("fid") is not None]
+    if not with_fid:
+        return []
+    kinds = [classifier_of(r) for r in with_fid]
+    shared = max(kinds, key=lambda kind: sum(_same(kind, other) for other in kinds))
+    return [r for r, kind in zip(with_fid, kinds) if not _same(kind, shared)]

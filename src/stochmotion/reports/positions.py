@@ -45,6 +45,7 @@ from stochmotion.reports.position_claims import SAME_AS, position_verdicts, writ
 from stochmotion.reports.position_records import (
     RecordError,
     machine_text,
+    other_classifiers,
     read_records,
     samples_entries,
     seed_text,
@@ -95,6 +96,7 @@ def our_rows(records: Sequence[dict]) -> list[PositionRow]:
     Raises RecordError when two records of one row have the same training seed.
     """
     groups: dict[tuple[str, str], list[dict]] = {}
+    apart = {id(r) for r in other_classifiers(records)}  # their FIDs are left out (table_notes)
     for record in records:
         representation = record.get("representation") or "representation not recorded"
         groups.setdefault((record["method"], representation), []).append(record)
@@ -113,7 +115,8 @@ def our_rows(records: Sequence[dict]) -> list[PositionRow]:
         row.provenance = [source_line(r) for r in found]
         for subset in SUBSETS:
             for metric in METRICS:
-                read = [(r.get("training_seed"), (r["metrics"].get(subset) or {}).get(metric)) for r in found]
+                kept = [r for r in found if metric != "fid" or id(r) not in apart]
+                read = [(r.get("training_seed"), (r["metrics"].get(subset) or {}).get(metric)) for r in kept]
                 row.cells[(subset, metric)] = seed_cell([(s, v) for s, v in read if v is not None and math.isfinite(v)])
         rows.append(row)
     return rows
@@ -156,6 +159,10 @@ def table_notes(records: Sequence[dict], literature: Sequence[dict]) -> list[str
     plural = {True: "record", False: "records"}
     windows = "; ".join(f"{text} ({len(files)} {plural[len(files) == 1]})" for text, files in by_count.items())
     ks = sorted({str(r.get("k", "not recorded")) for r in records})
+    apart = [shown(r["path"]) for r in other_classifiers(records)]
+    fid = (
+        [f"FID left out of {', '.join(apart)}: its classifier is not the one the other records share."] if apart else []
+    )
     return [
         "Representation: our positions are the exponential-map release through forward kinematics on one "
         "skeleton for all subjects (SPEC 2.1); the published ones are VideoPose3D's D3 positions, each "
@@ -168,6 +175,7 @@ def table_notes(records: Sequence[dict], literature: Sequence[dict]) -> list[str
         "with BeLFusion's, computed with its own 48-input classifier.",
         "Same method: DLow re-implemented three of our baselines under other names: Pose-Knows = Walker et al., "
         "MT-VAE = Yan et al., HP-GAN = Barsoum et al. (column 'same method as').",
+        *fid,
     ] + [f"{e['note']} ({e['citation']})" for e in literature if e["table"] == TABLE and not e["method"] and e["note"]]
 
 
