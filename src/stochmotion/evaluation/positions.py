@@ -308,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     classifier = None
     if not args.no_fid:  # cached beside the prepared release (<cache_dir>/evaluators/)
         classifier = load_or_train_position_classifier(datamodule.load_release(), datamodule.cache_dir)
-        provenance["fid_classifier"] = {
+        fid_classifier = {
             key: classifier.metadata.get(key)
             for key in (
                 "directory",
@@ -321,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         # which weights: a classifier trained again elsewhere has the same key, not the same weights
         weights = Path(classifier.metadata["directory"]) / MODEL_FILE
-        provenance["fid_classifier"]["weights_sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+        fid_classifier["weights_sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
+        provenance["fid_classifier"] = fid_classifier
     result = evaluate_positions(predictor, datamodule, args.k, args.chunk, args.seed, classifier)
     samples_file = args.out.parent / SAMPLES_FILE  # before the record, which marks the evaluation done
     args.out.parent.mkdir(parents=True, exist_ok=True)
