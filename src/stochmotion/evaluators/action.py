@@ -60,6 +60,7 @@ from stochmotion.evaluators.common import (
     curve_csv,
     data_identity,
     fit_classifier,
+    one_thread,
     random_indices,
     read_saved_classifier,
     seeded,
@@ -246,7 +247,8 @@ def train_action_classifier(
             )
         if len(y) == 0 or int(y.min()) < 0 or int(y.max()) >= len(classes):
             raise ValueError(f"{name}: labels must lie in 0..{len(classes) - 1} and not be empty")
-    with seeded(seed):
+    # one thread: the cached classifiers (IS, FID) are shared by every row they score
+    with seeded(seed), one_thread():
         classifier = ActionClassifier(
             config, classes, train_x.shape[2], None if inputs is None else inputs.to_dict()
         ).to(device)

@@ -67,7 +67,7 @@ def _parsed(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse
         "--threads",
         type=_positive,
         default=None,
-        help="torch CPU threads (1 is fastest on a busy machine)",
+        help="torch CPU threads (1 is fastest on a busy machine; action classifiers train on one regardless)",
     )
     parser.add_argument("--retrain", action="store_true", help="train again and replace the cached classifier")
     args = parser.parse_args(argv)

@@ -95,6 +95,19 @@ def seeded(seed: int) -> Iterator[None]:
         yield
 
 
+@contextmanager
+def one_thread() -> Iterator[None]:
+    """torch on one CPU thread for the block, then as before. The sums of a layer split over
+    threads in another order round differently, and over epochs the weights drift apart: trained
+    on one thread, a classifier is the same, bit for bit, in every process on one kind of CPU."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 def _loss_and_hits(logits: torch.Tensor, labels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean loss and number of correct predictions: (B,) logits are binary, (B, C) multi-class."""
     if logits.ndim == 1:
