@@ -22,6 +22,7 @@ from pathlib import Path
 
 import torch
 
+from stochmotion import methods
 from stochmotion.data import positions
 from stochmotion.evaluation.positions import kept_windows, sample_positions
 from stochmotion.evaluation.predictors import load_run
@@ -68,6 +69,7 @@ def root_drift(run: Path, n_windows: int, k: int, seed: int, cache_dir: str | No
     return {
         "run": str(run),
         "method": trained.name,
+        "label": methods.label(trained.name),
         "training_seed": run_metrics.get("seed"),
         "global_step": run_metrics.get("global_step"),
         "windows": len(chosen),
