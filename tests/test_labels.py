@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
 
-from stochmotion.reports.labels import OFFSETS, place_labels
+from stochmotion.reports.labels import MARKER_RADIUS, OFFSETS, _overlap, place_labels
 
 
 def axes_with(points, avoid=()):
@@ -31,8 +32,23 @@ def test_labels_of_close_points_cover_neither_each_other_nor_a_marker():
     assert labels[0].xyann == OFFSETS[0][:2]  # a label with room goes where labels usually go
 
 
-def test_a_label_with_no_free_place_takes_the_first():
-    points = [(1.0, 1.0, "a label long enough to cover the others")] * 8
-    _, ax = axes_with(points)
+def test_a_label_with_no_free_place_goes_where_it_covers_least():
+    points = [(1.0, 1.0, "a label long enough to cover the others")] * 6 + [(1.0, 1.0, "x")]
+    figure, ax = axes_with(points)
     labels = place_labels(ax, points, fontsize=7)
-    assert len(labels) == 8 and labels[-1].xyann == OFFSETS[0][:2]
+    renderer = figure.canvas.get_renderer()
+    assert len(labels) == 7
+    last, others = labels[-1], [label.get_window_extent(renderer) for label in labels[:-1]]
+    marker = ax.transData.transform([(1.0, 1.0)])[0]
+    radius = MARKER_RADIUS * figure.dpi / 72
+    obstacles = [*others, *[Bbox.from_extents(*(marker - radius), *(marker + radius))] * len(points)]
+
+    def covered(offset) -> float:
+        dx, dy, ha, va = offset
+        trial = ax.annotate("x", (1.0, 1.0), (dx, dy), textcoords="offset points", ha=ha, va=va, fontsize=7)
+        extent = trial.get_window_extent(renderer)
+        trial.remove()
+        return sum(_overlap(extent, box) for box in obstacles)
+
+    chosen = next(offset for offset in OFFSETS if offset[:2] == last.xyann)
+    assert covered(chosen) == min(covered(offset) for offset in OFFSETS)

@@ -19,6 +19,8 @@ OFFSETS = (
     (-4, -3, "right", "top"),
     (0, 6, "center", "bottom"),
     (0, -6, "center", "top"),
+    (6, 0, "left", "center"),
+    (-6, 0, "right", "center"),
 )
 MARKER_RADIUS = 3.5  # points: a label covers no marker (scatter's s=36 is a 6-point disc)
 
@@ -28,7 +30,7 @@ def place_labels(
 ) -> list[Annotation]:
     """Annotate each (x, y, label) at the first of OFFSETS where it covers no marker of `points` or
     `avoid` (other points drawn, unlabelled here) and no label placed before it (in the order of x,
-    then y), or at the first offset when every place is taken.
+    then y), or, when every place is taken, where it covers the least of them.
 
     Call it once the axes hold everything else, so that their limits are final. `text`: the
     annotations' text properties (fontsize, colour). Returns the annotations, in that order.
@@ -46,13 +48,21 @@ def place_labels(
     placed: list[Annotation] = []
     for x, y, label in sorted(points, key=lambda point: (point[0], point[1])):
         boxes = markers + [other.get_window_extent(renderer) for other in placed]
+        covered = []  # per offset, the area of markers and labels its text would cover
         for dx, dy, ha, va in OFFSETS:
             annotation = ax.annotate(label, (x, y), (dx, dy), textcoords="offset points", ha=ha, va=va, **text)
-            if not any(annotation.get_window_extent(renderer).overlaps(box) for box in boxes):
-                break
+            extent = annotation.get_window_extent(renderer)
             annotation.remove()
-        else:
-            dx, dy, ha, va = OFFSETS[0]
-            annotation = ax.annotate(label, (x, y), (dx, dy), textcoords="offset points", ha=ha, va=va, **text)
-        placed.append(annotation)
+            covered.append(sum(_overlap(extent, box) for box in boxes))
+            if covered[-1] == 0:
+                break
+        dx, dy, ha, va = OFFSETS[covered.index(min(covered))]
+        placed.append(ax.annotate(label, (x, y), (dx, dy), textcoords="offset points", ha=ha, va=va, **text))
     return placed
+
+
+def _overlap(a: Bbox, b: Bbox) -> float:
+    """The area two boxes share, in pixels (0 when apart)."""
+    width = min(a.x1, b.x1) - max(a.x0, b.x0)
+    height = min(a.y1, b.y1) - max(a.y0, b.y0)
+    return max(width, 0.0) * max(height, 0.0)
