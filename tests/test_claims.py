@@ -79,7 +79,7 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     row = next(line for line in text.splitlines() if "more diverse than Yan" in line)
     human36m, cmu = row.strip("| ").split(" | ")[2:]
     assert human36m == f"**supported**: 1.9 [{low:.3g}, {high:.3g}], 3 and 3 seeds"
-    assert cmu.startswith("**inconclusive (1 and 0 seeds)**")
+    assert cmu == "**inconclusive (1 and 0 seeds)**: one of the two has no run"
     euler = next(line for line in text.splitlines() if "Euler error at 80 ms is lower than Yan" in line)
     assert "**supported**" in euler.split(" | ")[2]  # Tables 2-3 are Human3.6M's
     assert "paper:" not in text  # the paper's numbers are in claims.md

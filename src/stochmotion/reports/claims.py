@@ -275,7 +275,7 @@ def readme_cell(row: dict) -> str:
     """One claim in one group: its verdict, the difference with its interval, and the seeds."""
     if row["verdict"] == NOT_RUN:
         return NOT_RUN
-    numbers = number(float(row["difference"])) if row["difference"] else "no difference"
+    numbers = number(float(row["difference"])) if row["difference"] else "one of the two has no run"
     if row["low"]:
         numbers += f" [{number(float(row['low']))}, {number(float(row['high']))}]"
     if "seed" in row["verdict"]:  # inconclusive (n and m seeds), within (n seeds): said already
