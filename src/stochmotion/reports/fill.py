@@ -39,6 +39,7 @@ TEMPLATES = (
     ("docs/templates/cpu_small.md", "reports/cpu_small/FINDINGS.md"),
     ("docs/templates/quality_sanity.md", "reports/quality_sanity/FINDINGS.md"),
     ("docs/templates/position_data.md", "reports/position_protocol/DATA.md"),
+    ("docs/templates/position_findings.md", "reports/position_protocol/FINDINGS.md"),
 )
 PLACEHOLDER = re.compile(r"\{\{([^{}#]+)#([^{}:]+)(?::([^{}]*))?\}\}")
 VERDICT = "verdict"
