@@ -123,10 +123,11 @@ reproduce-cpu-long: $(STAMP)
 # DLow, GSPS, BeLFusion and HumanMAC: every scheme at 10K iterations, JOBS runs at a time (default 2),
 # each evaluated at K = 50 over every test window, zero velocity beside them; the table, the APD-ADE
 # figure and the samples into reports/position_protocol/. Resumable, like the others.
+# SETTINGS=position_protocol_root_increments: the root's rotation as the release's increments.
 reproduce-positions: $(STAMP)
 	$(PY) -m stochmotion.drivers.reproduce --scale position_protocol $(if $(METHODS),--methods $(METHODS)) \
 		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) $(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/position_protocol \
-		--out $(OUT)/position_protocol $(ARGS)
+		$(if $(SETTINGS),--settings $(SETTINGS)) --out $(OUT)/position_protocol $(ARGS)
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out $(OUT)/bench.json

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from stochmotion.data.root_rotation import representation
 from stochmotion.reports import claims, position_claims, positions
 from stochmotion.reports.literature import read_literature
 
 ROOT = Path(__file__).resolve().parents[1]
-FK = "rotations through forward kinematics"
+FK = representation("quaternions", "relative")  # the protocol's default
 APD = {"mixmatch": [7.1, 7.4, 6.9], "yan": [2.0, 2.6, 2.2], "walker": [6.0]}
 ADE = {"mixmatch": [0.47, 0.46, 0.49], "yan": [0.55, 0.53, 0.52], "walker": [0.50]}
 

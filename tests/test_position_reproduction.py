@@ -13,6 +13,7 @@ import pytest
 from conftest import H36M_CONSTANT, release_rows, write_release
 from scripts import run_script
 
+from stochmotion.data.root_rotation import representation
 from stochmotion.drivers import reproduce
 from stochmotion.drivers.record import read_log
 from stochmotion.training.rundir import POSITIONS_FILE
@@ -70,7 +71,7 @@ def test_the_position_protocol_trains_evaluates_archives_and_tables_every_run(re
     baseline = reproduce.baseline_dir(runs, "h36m_positions", "zero_velocity")
     record = json.loads((run / POSITIONS_FILE).read_text())
     assert record["method"] == "none" and record["training_seed"] == 0 and record["global_step"] == 3
-    assert record["representation"] == "rotations through forward kinematics" and record["k"] == 50
+    assert record["representation"] == representation("quaternions", "relative") and record["k"] == 50
     assert record["windows"]["all"] == 5 + 6  # S9 250 frames: starts 0..100; S11 275: 0..125
     zero = json.loads((baseline / POSITIONS_FILE).read_text())
     assert zero["representation"] == "positions" and zero["training_seed"] is None

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from scipy import stats
 
+from stochmotion.data.root_rotation import representation as representation_name
 from stochmotion.files import shown
 from stochmotion.reports import position_records, positions
 from stochmotion.reports.literature import read_literature
@@ -25,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LITERATURE = ROOT / "reports" / "literature.csv"
 PUBLISHED = ROOT / ".." / "shared" / "literature" / "position_protocol_published.csv"
 MACHINE = {"cpu": "Fixture CPU 9000", "cpu_count": 2, "torch": "2.13.0+cpu"}
-FK = "rotations through forward kinematics"
+FK = representation_name("quaternions", "relative")  # the protocol's default
 # Made-up metrics (metres; CMD and FID in their own units) per training seed.
 WALKER = {
     0: {"apd": 6.10, "ade": 0.480, "fde": 0.600, "mmade": 0.530, "mmfde": 0.610, "cmd": 9.1, "fid": 1.20},

@@ -23,4 +23,9 @@ val_fraction: 0.1
 val_subjects: null
 odd_frame_augmentation: false  # no odd-frame copy at the full rate
 windows_per_epoch: 6400
+# Joint 0's quaternion in every window: the root's orientation relative to the window's last
+# observed frame (stochmotion.data.root_rotation), so that a predicted frame's heading error stays
+# that frame's; `increments` gives the release's per-frame rotation, which the protocol's positions
+# integrate over the 100 predicted frames (the rows of reports/position_protocol say both).
+root_rotation: relative
 synthetic: null

@@ -20,3 +20,4 @@ synthetic:
   noise_std: 0.01
   seed: 0  # the dataset itself: fixed, so every run sees the same data
 sha256: null
+root_rotation: increments  # joint 0's quaternion: the release's per-frame root rotation (stochmotion.data.root_rotation)

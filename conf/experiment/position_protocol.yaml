@@ -3,8 +3,9 @@
 # Human3.6M at 50 Hz, 25 observed -> 100 predicted frames, evaluated as 17-joint positions at
 # K = 50 (python -m stochmotion.evaluation.positions). The literature's own size: 128-unit GRUs,
 # batch 64 (DLow's models: about 39K iterations); 10K iterations here, the most that trains a
-# pair of runs on 2 CPU cores within one sitting. The backbone predicts rotations (quaternions)
-# and its positions come through forward kinematics. Schedules as cpu_long's (the paper
+# pair of runs on 2 CPU cores within one sitting. The backbone predicts rotations (quaternions),
+# the root's relative to each window's last observed frame (conf/data/h36m_positions.yaml), and
+# its positions come through forward kinematics. Schedules as cpu_long's (the paper
 # configuration's scaled to the length of training): teacher forcing reaches 0 at 20 % of
 # training (2K iterations = 40 epochs of 50), the KL weight's logistic midpoint at 2K with
 # 10x the paper's steepness, the curriculum of variation over the first 4K.
@@ -45,7 +46,10 @@ callbacks:
 
 # The scale of the position protocol's reproduction (`--scale position_protocol`): every scheme
 # trained, each run evaluated by python -m stochmotion.evaluation.positions (K = 50 over every
-# test window), zero velocity on the protocol's 48-vectors as the reference row.
+# test window), zero velocity on the protocol's 48-vectors as the reference row. Its runs go to
+# RUNS/h36m_positions/<method>-seed<n>; those of the extra setting, the root's rotation as the
+# release's increments, to RUNS/h36m_positions/position_protocol_root_increments/.
 scale:
   protocol: positions
   seeds: [0]
+  extra_settings: [position_protocol_root_increments]

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
-from conftest import H36M_CONSTANT, release_rows, write_release
+from conftest import release_rows, write_release
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from position_release import ACTIONS, miniature_files
 
 from stochmotion import geometry as g
 from stochmotion.data import position_facts, positions
@@ -25,24 +26,6 @@ from stochmotion.data.protocols import standard_windows
 from stochmotion.skeleton import H36M_SKELETON
 
 CONF = str(Path(__file__).resolve().parents[2] / "conf")
-SUBJECTS = (1, 5, 6, 7, 8, 9, 11)
-ACTIONS = ("walking", "sittingdown", "directions")
-
-
-def miniature_files() -> dict[str, np.ndarray]:
-    """Three actions of every subject at 50 Hz, with this copy's defects in small:
-    S9/walking_2 missing, S11/sittingdown_2 a byte copy of S5's, S11/directions_2 present."""
-    files = {}
-    for i, subject in enumerate(SUBJECTS):
-        for j, action in enumerate(ACTIONS):
-            for sub in (1, 2):
-                n_frames = 260 + 23 * i + 11 * j + 7 * sub
-                files[f"S{subject}/{action}_{sub}.txt"] = release_rows(
-                    n_frames, 99, 100 * i + 10 * j + sub, H36M_CONSTANT
-                )
-    del files["S9/walking_2.txt"]
-    files["S11/sittingdown_2.txt"] = files["S5/sittingdown_2.txt"]
-    return files
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +59,7 @@ def expected_windows(files: dict[str, np.ndarray]) -> list[tuple[str, str, int]]
 # ------------------------------------------------------------------------------------ positions
 def test_protocol_positions_are_the_kept_joints_relative_to_the_root():
     rows = torch.from_numpy(release_rows(40, 99, 3))
-    per_frame = positions.protocol_positions(rows, integrate_root=False)
+    per_frame = positions.protocol_positions(rows, root="relative")
     assert per_frame.shape == (40, 16, 3) and per_frame.dtype == torch.float64
     world = H36M_SKELETON.forward_kinematics_expmap(rows, use_root_translation=True)  # (40, 32, 3)
     torch.testing.assert_close(per_frame, world[:, list(positions.JOINTS[1:])] - world[:, :1])
@@ -95,7 +78,7 @@ def test_the_root_rotation_is_integrated_along_the_frames():
         orientation = g.expmap_to_rotmat(rows[f, 3:6]) @ orientation
         absolute[f, 3:6] = g.quat_to_expmap(g.rotmat_to_quat(orientation))
     integrated = positions.protocol_positions(rows)
-    expected = positions.protocol_positions(absolute, integrate_root=False)
+    expected = positions.protocol_positions(absolute, root="relative")
     # To the Rodrigues formula's eps (SPEC 2.3) that the round trip through an exp map adds.
     torch.testing.assert_close(integrated, expected, atol=1e-6, rtol=0)
     # A window's future continues from the orientation at its last observed frame.
@@ -113,8 +96,11 @@ def test_the_config_builds_the_protocol_s_data_module_at_50_hz(miniature, tmp_pa
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         cfg = compose(config_name="evaluate", overrides=overrides)
         assert cfg.data.val_fraction == 0.1  # the last 10 % of every training sequence
-        # Half, so that the miniature's short sequences hold windows of 125 frames on both sides.
+        assert cfg.data.root_rotation == "relative"  # tests/data/test_root_rotation.py
+        # Half, so that the miniature's short sequences hold windows of 125 frames on both sides;
+        # the release's root increments, so that the windows are the release's quaternions.
         small = ["data.batch_size=4", "data.windows_per_epoch=8", "data.val_fraction=0.5"]
+        small.append("data.root_rotation=increments")
         cfg = compose(config_name="evaluate", overrides=overrides + small)
     module = instantiate(cfg.data)
     assert isinstance(module, MotionDataModule) and module.dataset == "h36m_positions"
@@ -326,8 +312,7 @@ def test_the_facts_are_those_measured_on_the_files(release, miniature, tmp_path)
     integrated = {key: positions.protocol_positions(files[f"{key}.txt"]).numpy() for key in test_keys}
     alone, sizes = _alone(np.stack([integrated[w.key][w.last_observed].reshape(48) for w in windows]))
     by_frame = [
-        positions.protocol_positions(files[f"{w.key}.txt"][w.last_observed][None], integrate_root=False)
-        for w in windows
+        positions.protocol_positions(files[f"{w.key}.txt"][w.last_observed][None], root="relative") for w in windows
     ]
     alone_by_frame, _ = _alone(np.stack([frame.reshape(48).numpy() for frame in by_frame]))
     multimodal = facts["multimodal"]

@@ -112,7 +112,7 @@ def test_multimodal_sets(prepared, windows):
     # and crowd together: fewer windows are alone.
     frame_by_frame = np.stack(
         [
-            positions.protocol_positions(release.frames(w.key)[w.last_observed][None], integrate_root=False)
+            positions.protocol_positions(release.frames(w.key)[w.last_observed][None], root="relative")
             .reshape(48)
             .numpy()
             for w in windows

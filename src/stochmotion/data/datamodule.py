@@ -17,7 +17,11 @@ Position protocol (SPEC 4.4, `stochmotion.data.positions`). ``h36m_positions``
 reads the Human3.6M release with the protocol's splits and preparation
 (``downsample``, ``train_subjects``, ``test_subjects``, ``excluded_sequences``,
 ``duplicates``: `PrepareSettings`; conf/data/h36m_positions.yaml), and its test
-windows come from `test_windows()` and `test_dataloader()`.
+windows come from `test_windows()` and `test_dataloader()`. ``root_rotation`` says what the
+quaternion of joint 0 holds (`stochmotion.data.root_rotation`): the release's per-frame root
+increment (``increments``, every dataset) or, on the position protocol's data only, each frame's
+root orientation relative to its window's last observed frame (``relative``, its default in
+conf/data/h36m_positions.yaml), in training, validation and test windows alike.
 
 Odd-frame augmentation (``odd_frame_augmentation``) adds the odd-frame copy of
 every training sequence (frames 1, 3, 5, ... of the 50 Hz release).
@@ -44,6 +48,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 from stochmotion.data import positions, synthetic
 from stochmotion.data.constants import ConstantRotations, constant_columns, constant_rotations
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings, load_release
+from stochmotion.data.root_rotation import absolute_root, check_root_rotation, relative_to
 from stochmotion.data.synthetic import SyntheticMotion
 from stochmotion.geometry import quat_sign_continuity, release_to_quat
 from stochmotion.project import default_cache_dir
@@ -84,8 +89,11 @@ class MotionSequence:
 class WindowDataset(Dataset):
     """Windows of `length` frames: item i is the i-th valid start over all sequences, in order."""
 
-    def __init__(self, sequences: list[MotionSequence], n_observed: int, n_predicted: int):
+    def __init__(self, sequences: list[MotionSequence], n_observed: int, n_predicted: int, relative_root: bool = False):
+        """`relative_root`: the sequences' joint 0 is the root's orientation, and each window's is
+        made relative to its last observed frame's (`stochmotion.data.root_rotation`)."""
         self.n_observed, self.length = n_observed, n_observed + n_predicted
+        self.relative_root = relative_root
         self.sequences = [s for s in sequences if len(s.quat) >= self.length]
         if not self.sequences:
             raise ValueError(f"no sequence is long enough for windows of {self.length} frames")
@@ -104,6 +112,8 @@ class WindowDataset(Dataset):
         sequence, start = self.locate(index)
         seq = self.sequences[sequence]
         window = seq.quat[start : start + self.length]  # (t + T, J, 4)
+        if self.relative_root:
+            window = relative_to(window, self.n_observed - 1)
         return {
             "observed": window[: self.n_observed],  # (t, J, 4)
             "future": window[self.n_observed :],  # (T, J, 4)
@@ -172,6 +182,7 @@ class MotionDataModule(L.LightningDataModule):
         test_subjects: list[int] | None = None,
         excluded_sequences: list[str] | None = None,
         duplicates: str = "drop_train",
+        root_rotation: str = "increments",
     ):
         super().__init__()
         if dataset not in DATASETS:
@@ -183,6 +194,7 @@ class MotionDataModule(L.LightningDataModule):
             )
         if val_subjects and RELEASE_OF.get(dataset) != "h36m":
             raise ValueError("data.val_subjects applies to Human3.6M only; use data.val_fraction")
+        check_root_rotation(root_rotation, dataset, positions.DATASET)
         if not 0.0 < val_fraction < 1.0:
             raise ValueError(f"data.val_fraction={val_fraction}; expected a fraction strictly between 0 and 1")
         # Plain containers (Hydra may pass DictConfig / ListConfig), so checkpoints load weights-only.
@@ -214,6 +226,7 @@ class MotionDataModule(L.LightningDataModule):
         self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
         self.windows_per_epoch, self.val_windows = windows_per_epoch, val_windows
         self.odd_frame_augmentation, self.val_fraction = odd_frame_augmentation, val_fraction
+        self.root_rotation = root_rotation
         self.val_subjects = [f"S{s}" for s in val_subjects]
         self.synthetic_options = synthetic
         self.skeleton: Skeleton = skeleton_for(dataset)
@@ -246,8 +259,9 @@ class MotionDataModule(L.LightningDataModule):
             train, val = self._synthetic_sequences()
         else:
             train, val = self._release_sequences(self.load_release())
-        self.train_set = WindowDataset(train, self.n_observed, self.n_predicted)
-        self.val_set = WindowDataset(val, self.n_observed, self.n_predicted)
+        relative = self.root_rotation == "relative"
+        self.train_set = WindowDataset(train, self.n_observed, self.n_predicted, relative)
+        self.val_set = WindowDataset(val, self.n_observed, self.n_predicted, relative)
         log.info(
             "%s: %d training windows in %d sequences, %d validation windows available",
             self.dataset,
@@ -289,10 +303,10 @@ class MotionDataModule(L.LightningDataModule):
         for info in release.sequences("train"):
             action = action_index[info.action]
             if info.subject in self.val_subjects:
-                val.append(MotionSequence(info.key, action, release_rows_to_quat(release.frames(info.key))))
+                val.append(MotionSequence(info.key, action, self._quat(release.frames(info.key))))
                 continue
             for phase in phases:
-                quat = release_rows_to_quat(release.frames(info.key, phase))
+                quat = self._quat(release.frames(info.key, phase))
                 name = info.key if phase == 0 else f"{info.key}@odd"
                 if self.val_subjects:
                     train.append(MotionSequence(name, action, quat))
@@ -302,6 +316,12 @@ class MotionDataModule(L.LightningDataModule):
                 if phase == 0:
                     val.append(MotionSequence(f"{info.key}@tail", action, quat[split:]))
         return train, val
+
+    def _quat(self, rows: np.ndarray) -> torch.Tensor:
+        """A release sequence's rows -> the module's quaternions: joint 0 the root's increment, or
+        with `root_rotation="relative"` its orientation (each window makes it relative)."""
+        quat = release_rows_to_quat(rows)
+        return absolute_root(quat, rows) if self.root_rotation == "relative" else quat
 
     # -------------------------------------------------------------- dataloaders
     def train_dataloader(self) -> DataLoader:
@@ -345,8 +365,9 @@ class MotionDataModule(L.LightningDataModule):
     def test_dataloader(self) -> DataLoader:
         """Batches of `test_windows()` in order: observed (B, t, J, 4), future (B, 100, J, 4), action, window."""
         windows, release = self.test_windows(), self.load_release()
-        quat = {key: release_rows_to_quat(release.frames(key)) for key in dict.fromkeys(w.key for w in windows)}
-        test_set = positions.PositionTestSet(quat, windows, self.n_observed, release.actions)
+        quat = {key: self._quat(release.frames(key)) for key in dict.fromkeys(w.key for w in windows)}
+        relative = self.root_rotation == "relative"
+        test_set = positions.PositionTestSet(quat, windows, self.n_observed, release.actions, relative)
         return self._loader(test_set)
 
     def _loader(self, dataset: Dataset, **kwargs) -> DataLoader:

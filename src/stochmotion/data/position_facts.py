@@ -44,7 +44,7 @@ def position_facts(release: PreparedRelease) -> dict:
     truth = positions.multimodal_ground_truth(positions.last_observed_poses(release, windows))
     # Each window's last observed row, its root increment read as the orientation.
     last_rows = np.stack([release.frames(w.key)[w.last_observed] for w in windows])  # (W, 99)
-    frame_by_frame = positions.protocol_positions(last_rows[:, None], integrate_root=False)  # (W, 1, 16, 3)
+    frame_by_frame = positions.protocol_positions(last_rows[:, None], root="relative")  # (W, 1, 16, 3)
     crowded = positions.multimodal_ground_truth(frame_by_frame.reshape(len(windows), positions.N_VALUES).numpy())
     counts = positions.window_counts(windows)
     complete = {**COMPLETE_RELEASE_WINDOWS, "all": sum(COMPLETE_RELEASE_WINDOWS.values())}

@@ -18,24 +18,29 @@ from stochmotion.geometry import expmap_to_rotmat, quat_to_rotmat
 from stochmotion.skeleton import H36M_POSITION_JOINTS, H36M_SKELETON, Skeleton
 
 JOINTS = H36M_POSITION_JOINTS  # the 17 joints of 32 that the protocol keeps, root first
+#: what the root's rotation of a frame is (`kept_positions`): the release's per-frame increment,
+#: integrated, or the orientation relative to a reference frame's (`initial`), used as it stands
+ROOT_ROTATIONS = ("increments", "relative")
 
 
 def protocol_positions(
     motion: torch.Tensor | np.ndarray,
     skeleton: Skeleton = H36M_SKELETON,
     initial: torch.Tensor | None = None,
-    integrate_root: bool = True,
+    root: str = "increments",
 ) -> torch.Tensor:
     """The protocol's positions of consecutive frames: (..., F, 3 + 3J) release rows or
     (..., F, J, 4) quaternions -> (..., F, 16, 3), metres, relative to the root, the root dropped.
 
-    The root's rotations are increments, integrated from `initial` ((..., 3, 3), the orientation
-    before the first frame; None: the identity), e.g. a window's future continued from its last
-    observed frame (`last_observed_orientations`). `integrate_root=False` reads each frame's
-    root rotation as it stands (the body's own frame, heading and tilt removed). Rows give
-    float64, quaternions their dtype.
+    `root="increments"` (the release's): the root's rotations are per-frame increments,
+    integrated from `initial` ((..., 3, 3), the orientation before the first frame; None: the
+    identity), e.g. a window's future continued from its last observed frame
+    (`last_observed_orientations`). `root="relative"`: each frame's root rotation is its
+    orientation relative to `initial` (the orientation is rotation @ initial, nothing
+    integrated); with no `initial` each frame is read as it stands (the body's own frame,
+    heading and tilt removed). Rows give float64, quaternions their dtype.
     """
-    return kept_positions(motion, skeleton, initial, integrate_root)[..., 1:, :]
+    return kept_positions(motion, skeleton, initial, root)[..., 1:, :]
 
 
 def root_orientations(increments: torch.Tensor, initial: torch.Tensor | None = None) -> torch.Tensor:
@@ -78,14 +83,21 @@ def kept_positions(
     motion: torch.Tensor | np.ndarray,
     skeleton: Skeleton = H36M_SKELETON,
     initial: torch.Tensor | None = None,
-    integrate_root: bool = True,
+    root: str = "increments",
 ) -> torch.Tensor:
-    """(..., F, 17, 3) positions of `JOINTS` relative to the root (the root's row is zero)."""
+    """(..., F, 17, 3) positions of `JOINTS` relative to the root (the root's row is zero);
+    `root` and `initial` as in `protocol_positions`."""
+    if root not in ROOT_ROTATIONS:
+        raise ValueError(f"root={root!r}; expected one of {ROOT_ROTATIONS}")
     subset, chain, kept = kinematic_subset(skeleton)
     rotations = _rotations(torch.as_tensor(motion), skeleton, list(chain))  # (..., F, len(chain), 3, 3)
-    if integrate_root:
-        root = root_orientations(rotations[..., 0, :, :], initial)  # (..., F, 3, 3)
-        rotations = torch.cat((root.unsqueeze(-3), rotations[..., 1:, :, :]), dim=-3)
+    if root == "increments" or initial is not None:
+        own = rotations[..., 0, :, :]  # (..., F, 3, 3)
+        if root == "increments":
+            orientation = root_orientations(own, initial)
+        else:  # relative to `initial`, the same for every frame
+            orientation = own @ torch.as_tensor(initial, dtype=own.dtype, device=own.device).unsqueeze(-3)
+        rotations = torch.cat((orientation.unsqueeze(-3), rotations[..., 1:, :, :]), dim=-3)
     positions = subset.forward_kinematics_rotmat(rotations)[..., list(kept), :]
     return positions - positions[..., :1, :]
 

@@ -40,6 +40,7 @@ from torch.utils.data import Dataset
 from stochmotion.data.position_kinematics import JOINTS, kept_positions, protocol_positions, root_orientations
 from stochmotion.data.prepare import PreparedRelease, PrepareSettings
 from stochmotion.data.releases import release_layout
+from stochmotion.data.root_rotation import relative_to
 from stochmotion.geometry import expmap_to_rotmat
 from stochmotion.metrics.displacement import MULTIMODAL_THRESHOLD
 from stochmotion.skeleton import H36M_SKELETON, Skeleton
@@ -224,7 +225,9 @@ class PositionTestSet(Dataset):
     """The test windows in the backbone's representation: item i is window i's quaternions.
 
     `sequences`: key -> (F, J, 4) quaternions at 50 Hz. A model observing t <= 25 frames
-    sees the last t of the window's 25.
+    sees the last t of the window's 25. `relative_root`: joint 0 of `sequences` is the root's
+    orientation, made relative to each window's last observed frame's
+    (`stochmotion.data.root_rotation`).
     """
 
     def __init__(
@@ -233,10 +236,12 @@ class PositionTestSet(Dataset):
         windows: list[PositionWindow],
         n_observed: int,
         actions: tuple[str, ...],
+        relative_root: bool = False,
     ):
         if not 0 < n_observed <= N_OBSERVED:
             raise ValueError(f"the protocol provides {N_OBSERVED} observed frames, asked for {n_observed}")
         self.sequences, self.windows, self.n_observed = sequences, windows, n_observed
+        self.relative_root = relative_root
         self.action_index = {name: i for i, name in enumerate(actions)}
 
     def __len__(self) -> int:
@@ -244,11 +249,13 @@ class PositionTestSet(Dataset):
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         window = self.windows[index]
-        quat = self.sequences[window.key]
         future = window.future_start
+        quat = self.sequences[window.key][future - self.n_observed : future + N_PREDICTED]
+        if self.relative_root:
+            quat = relative_to(quat, self.n_observed - 1)
         return {
-            "observed": quat[future - self.n_observed : future],  # (t, J, 4)
-            "future": quat[future : future + N_PREDICTED],  # (100, J, 4)
+            "observed": quat[: self.n_observed],  # (t, J, 4)
+            "future": quat[self.n_observed :],  # (100, J, 4)
             "action": torch.tensor(self.action_index[window.sequence.rsplit("_", 1)[0]]),
             "window": torch.tensor(index),
         }
@@ -315,7 +322,7 @@ def bone_lengths(skeleton: Skeleton = H36M_SKELETON, sequences: list[np.ndarray]
     """
     rest = kept_positions(torch.zeros(1, 3 + 3 * skeleton.n_joints, dtype=torch.float64), skeleton)
     # The root's orientation moves no bone: each frame read as it stands, without integrating.
-    measured = [_lengths(kept_positions(rows, skeleton, integrate_root=False)) for rows in sequences or []]
+    measured = [_lengths(kept_positions(rows, skeleton, root="relative")) for rows in sequences or []]
     low = torch.cat(measured).amin(0) if measured else None
     high = torch.cat(measured).amax(0) if measured else None
     lengths = _lengths(rest)[0]

@@ -29,11 +29,14 @@ other evaluations sample it (zero velocity: APD 0); equal samples are converted 
 
 A predictor reads the observed frames in one of two spaces (`Predictor.space`): a trained run
 its quaternions, whose positions come through forward kinematics, the root's orientation
-continued from the window's last observed frame; an untrained baseline (`--baseline`) by default
-the protocol's own 48-vectors, as the literature computes its zero velocity (the last observed
-48-vector held). `--space quaternions` gives a baseline the quaternions instead: zero velocity
-then repeats the last observed root increment (columns 3-5 of the release are the root's
-per-frame rotation), so its body keeps turning at the last observed rate.
+continued from the window's last observed frame (its root rotations per-frame increments or
+orientations relative to that frame: the run's `data.root_rotation`, the record's
+"representation"); an untrained baseline (`--baseline`) by default the protocol's own
+48-vectors, as the literature computes its zero velocity (the last observed 48-vector held).
+`--space quaternions` gives a baseline the quaternions of conf/data/h36m_positions.yaml
+instead, whose root is relative to the last observed frame: zero velocity then holds the body's
+last observed heading (on the release's increments it would repeat the last observed increment,
+and its body keep turning at the last observed rate).
 Windows go through in chunks, so no more than `chunk` windows' samples are held at once. The
 record (`position_protocol.json`) names the command, commit and machine, the checkpoint and its
 training seed, and the FID classifier with its held-out accuracy.
@@ -58,6 +61,7 @@ from stochmotion import metrics as M
 from stochmotion.data import positions
 from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.data.position_facts import recorded, write_facts
+from stochmotion.data.root_rotation import representation
 from stochmotion.evaluation.predictors import SPACES, BaselinePredictor, Predictor, load_run
 from stochmotion.evaluators.action import ActionClassifier
 from stochmotion.evaluators.common import MODEL_FILE
@@ -79,19 +83,21 @@ def with_root(joints16: torch.Tensor) -> torch.Tensor:
     return torch.cat((joints16.new_zeros(*joints16.shape[:-2], 1, 3), joints16), dim=-2)
 
 
-def sample_positions(samples: torch.Tensor, initial: torch.Tensor) -> torch.Tensor:
+def sample_positions(samples: torch.Tensor, initial: torch.Tensor, root: str = "increments") -> torch.Tensor:
     """(B, K, T, J, 4) quaternion futures -> (B, K, T, 16, 3) float64 protocol positions.
 
-    initial: (B, 3, 3) the root's orientation at each window's last observed frame. When a
-    window's K samples are all equal (a deterministic method) its positions are computed once.
+    initial: (B, 3, 3) the root's orientation at each window's last observed frame, which the
+    samples' root rotations continue: per-frame increments or orientations relative to it (`root`,
+    the data module's `root_rotation`). When a window's K samples are all equal (a deterministic
+    method) its positions are computed once.
     """
     B, K = samples.shape[:2]
     assert initial.shape == (B, 3, 3), f"orientations {tuple(initial.shape)} for {B} windows"
     samples = samples.double().cpu()
     if torch.equal(samples, samples[:, :1].expand_as(samples)):
-        once = positions.protocol_positions(samples[:, 0], initial=initial)  # (B, T, 16, 3)
+        once = positions.protocol_positions(samples[:, 0], initial=initial, root=root)  # (B, T, 16, 3)
         return once[:, None].expand(B, K, *once.shape[1:])
-    return positions.protocol_positions(samples, initial=initial[:, None])
+    return positions.protocol_positions(samples, initial=initial[:, None], root=root)
 
 
 def _metrics(n_classes: int, n_features: int) -> dict:
@@ -166,7 +172,7 @@ def evaluate_positions(
     The data module is the position protocol's (`data=h36m_positions`); the predictor maps
     observed quaternions (B, t, J, 4) to K futures (B, K, 100, J, 4), or positions to positions
     (`Predictor.space`). `classifier`: the FID's (`load_or_train_position_classifier`); without
-    one the FID is None. Returns {"k", "seed", "space",
+    one the FID is None. Returns {"k", "seed", "space", "representation",
     "windows": counts per subject, "all", "with_neighbours", "alone", "multimodal_set_size":
     mean, "metrics": {"all": {...}, "with_neighbours": {...}}, "samples": the `kept_windows`'
     observed, true and first `KEPT_SAMPLES` sampled positions (float32 arrays, for the figure;
@@ -205,7 +211,7 @@ def evaluate_positions(
                 if predictor.space == "positions":
                     pred = with_root(samples)  # (b, K, 100, 17, 3)
                 else:
-                    pred = with_root(sample_positions(samples, orientations[index]))
+                    pred = with_root(sample_positions(samples, orientations[index], datamodule.root_rotation))
                 truth = with_root(torch.from_numpy(futures[index.numpy()]))  # (b, 100, 17, 3)
                 kept_samples |= {i: pred[j, :KEPT_SAMPLES, :, 1:] for j, i in enumerate(index.tolist()) if i in kept}
                 neighboured = torch.from_numpy(sizes[index.numpy()] > 1)
@@ -218,6 +224,7 @@ def evaluate_positions(
         "k": k,
         "seed": seed,
         "space": predictor.space,
+        "representation": representation(predictor.space, datamodule.root_rotation),
         "windows": {**positions.window_counts(windows), "all": len(windows)},
         "with_neighbours": multimodal.n_with_neighbours,
         "alone": multimodal.n_alone,
@@ -236,10 +243,6 @@ def evaluate_positions(
 
 
 # ----------------------------------------------------------------------------- command line
-
-
-#: what a record's row predicts, by the space its predictor samples in (`Predictor.space`)
-REPRESENTATIONS = {"quaternions": "rotations through forward kinematics", "positions": "positions"}
 
 
 def baseline_and_data(
@@ -333,7 +336,6 @@ def main(argv: list[str] | None = None) -> int:
     record = recorded(
         {
             "method": predictor.name,
-            "representation": REPRESENTATIONS[predictor.space],
             **provenance,
             "source_sha256": datamodule.load_release().manifest["source_sha256"],
             **result,

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stochmotion import methods
+from stochmotion.data.root_rotation import recorded_representation
 from stochmotion.files import shown
 from stochmotion.training.rundir import POSITIONS_FILE
 
@@ -48,7 +49,8 @@ def _problem(record: object) -> str | None:
 def read_records(folder: Path) -> list[dict]:
     """The records below `folder` (every `position_protocol.json`, by path: a run's or a baseline
     folder's, as `stochmotion.reports.archive.archive_positions` keeps them), each with its file
-    as "path"; [] for none or no folder.
+    as "path", its "representation" under today's name (`root_rotation.recorded_representation`);
+    [] for none or no folder.
 
     Raises RecordError, naming the file, for a record that is not JSON, lacks "method" or
     "metrics.all", or holds a metric that is neither a number nor null.
@@ -62,6 +64,8 @@ def read_records(folder: Path) -> list[dict]:
         problem = _problem(record)
         if problem:
             raise RecordError(f"{path}: {problem}")
+        if "representation" in record:  # today's name for a record made before the root's rotation was an option
+            record["representation"] = recorded_representation(record["representation"])
         records.append({**record, "path": Path(path)})
     return records
 
