@@ -108,6 +108,8 @@ def test_makefile_targets_call_the_drivers():
     positions = " ".join(dry("reproduce-positions", "METHODS=mixmatch,yan", "SEEDS=0,1,2").split())
     assert "-m stochmotion.drivers.reproduce --scale position_protocol --methods mixmatch,yan --jobs 2" in positions
     assert "--seeds 0,1,2 --runs runs/position_protocol --out reports/position_protocol" in positions
+    increments = " ".join(dry("reproduce-positions", "SETTINGS=position_protocol_root_increments").split())
+    assert "--settings position_protocol_root_increments --out reports/position_protocol" in increments
     # make tables: the position protocol's table from its archive, where one exists
     assert (
         "-m stochmotion.reports.positions --records reports/position_protocol/runs" in dry("tables")
@@ -371,3 +373,30 @@ def test_a_record_keeps_an_earlier_sitting_s_invocations_and_gives_each_run_s_tr
     }
     assert "| h36m/yan | 1000 | 6.7 | 2.50 |" in md_path.read_text()
     assert record["wall_s"]["per_method"] == {"h36m/yan": {"train": 400.0}, "h36m/mixmatch": {"train": 600.0}}
+
+
+def test_the_position_protocol_s_runs_of_each_root_rotation_have_their_own_folders(capsys, tmp_path):
+    runs = tmp_path / "runs"
+    args = [
+        "--scale",
+        "position_protocol",
+        "--methods",
+        "yan",
+        "--runs",
+        str(runs),
+        "--out",
+        str(tmp_path),
+        "--dry-run",
+    ]
+    assert reproduce.main(args) == 0
+    assert reproduce.main([*args, "--settings", "position_protocol_root_increments"]) == 0
+    trained = [line for line in capsys.readouterr().out.splitlines() if " train.py " in line]
+    assert trained[0].endswith(
+        f"experiment=position_protocol data=h36m_positions conditioning=yan seed=0 "
+        f"hydra.run.dir={runs / 'h36m_positions' / 'yan-seed0'}"
+    )
+    folder = runs / "h36m_positions" / "position_protocol_root_increments" / "yan-seed0"
+    assert "experiment=position_protocol_root_increments " in trained[1] and trained[1].endswith(f"={folder}")
+    # Its evaluation and report have fixed options: extra ones are refused, not dropped.
+    assert reproduce.main([*args, "--eval-arg", "k=10"]) == 2
+    assert "--eval-arg: the position_protocol scale's evaluation and report" in capsys.readouterr().err

@@ -54,6 +54,7 @@ class ProtocolSteps:
     evaluation_done: str  # the file below a run that says it was evaluated
     archive: Callable[[Path, Path], object]  # (runs, OUT/runs): the evaluated runs' small files
     report_main: Callable[[list[str]], int]  # runs the report command's arguments in this process
+    takes_extra_args = True  # whether --eval-arg and --report-arg reach its commands
 
     def __init__(self, scale: Scale, sources: dict[str, str]):
         self.scale, self.sources = scale, sources
@@ -104,6 +105,7 @@ class PositionSteps(ProtocolSteps):
     evaluation_done = POSITIONS_FILE
     archive = staticmethod(archive_positions)
     report_main = staticmethod(positions_main)
+    takes_extra_args = False  # its commands have fixed options (K = 50 over every window)
 
     def baselines(self) -> tuple[str, ...]:
         return POSITION_BASELINES

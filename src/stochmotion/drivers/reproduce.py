@@ -334,6 +334,14 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         scale = dataclasses.replace(scale, settings=settings)
+    refused = [f"--{name}-arg" for name in ("eval", "report") if getattr(args, f"{name}_arg")]
+    if refused and not steps_for(scale).takes_extra_args:
+        print(
+            f"error: {' and '.join(refused)}: the {scale.name} scale's evaluation and report "
+            "(python -m stochmotion.evaluation.positions, python -m stochmotion.reports.positions) take none",
+            file=sys.stderr,
+        )
+        return 2
     runs = Path(args.runs or f"runs/{args.scale}").resolve()
     out = Path(
         args.out or f"reports/{args.scale}" + (f"/{'+'.join(scale.settings)}" if args.settings else "")

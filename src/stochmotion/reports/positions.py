@@ -166,7 +166,9 @@ def table_notes(records: Sequence[dict], literature: Sequence[dict]) -> list[str
     return [
         "Representation: our positions are the exponential-map release through forward kinematics on one "
         "skeleton for all subjects (SPEC 2.1); the published ones are VideoPose3D's D3 positions, each "
-        "subject's own skeleton, so bone lengths, and every distance with them, differ.",
+        "subject's own skeleton, so bone lengths, and every distance with them, differ. Each of our rows names "
+        "the root's rotation its model predicted: per-frame increments, which the positions integrate over the "
+        "100 predicted frames, or the orientation relative to the last observed frame (data.root_rotation).",
         f"Windows: our records score {windows}: the sequences this copy lacks or drops "
         "(reports/position_protocol/DATA.md). Every column averages over all windows (HumanMAC, BeLFusion); "
         "GSPS's script scores only those with a neighbour (our table.csv: with_neighbours/*).",
