@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import subprocess
@@ -167,3 +168,19 @@ def test_a_baseline_takes_an_experiments_eval_block_with_scale(small_h36m, tmp_p
     metrics = json.loads((out / "metrics.json").read_text())
     assert (metrics["k"], metrics["n_conditions"], metrics["inception_score"], metrics["quality"]) == (4, 5, None, None)
     assert np.load(out / "samples.npz")["euler_pred_expmap"].shape[1] == 4  # smoke's euler_k
+
+
+def test_the_inception_score_records_the_classifier_it_read(small_h36m, tmp_path):
+    out = tmp_path / "zero_velocity"
+    tiny = ["evaluators.action.epochs=1", "evaluators.action.n_train_windows=64", "evaluators.action.n_val_windows=32"]
+    tiny.append("data.val_fraction=0.5")  # validation windows of 76 frames in the small release
+    common = ["data=h36m", f"data.source={small_h36m}", f"paths.cache_dir={tmp_path / 'c'}", f"hydra.run.dir={out}"]
+    done = run_script(
+        ["evaluate.py", "baseline=zero_velocity", *common, *tiny, "quality=false", "k=2", "n_conditions=4"], cwd=ROOT
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    used = metrics["inception_classifier"]
+    assert metrics["inception_score"]["mean"] >= 1.0 and used["key"] and 0.0 <= used["held_out_accuracy"] <= 1.0
+    weights = Path(used["directory"]) / "model.pt"
+    assert used["weights_sha256"] == hashlib.sha256(weights.read_bytes()).hexdigest()

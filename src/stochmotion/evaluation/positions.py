@@ -45,7 +45,6 @@ training seed, and the FID classifier with its held-out accuracy.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import shlex
 import sys
 import time
@@ -64,7 +63,6 @@ from stochmotion.data.position_facts import recorded, write_facts
 from stochmotion.data.root_rotation import representation
 from stochmotion.evaluation.predictors import SPACES, BaselinePredictor, Predictor, load_run
 from stochmotion.evaluators.action import ActionClassifier
-from stochmotion.evaluators.common import MODEL_FILE
 from stochmotion.evaluators.position_action import load_or_train_position_classifier, position_features
 from stochmotion.files import atomic_path, shown_in
 from stochmotion.methods import conf_dir, strip_report
@@ -311,21 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     classifier = None
     if not args.no_fid:  # cached beside the prepared release (<cache_dir>/evaluators/)
         classifier = load_or_train_position_classifier(datamodule.load_release(), datamodule.cache_dir)
-        fid_classifier = {
-            key: classifier.metadata.get(key)
-            for key in (
-                "directory",
-                "key",
-                "seed",
-                "held_out_accuracy",
-                "held_out_accuracy_per_class",
-                "train_accuracy",
-            )
-        }
-        # which weights: a classifier trained again elsewhere has the same key, not the same weights
-        weights = Path(classifier.metadata["directory"]) / MODEL_FILE
-        fid_classifier["weights_sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest()
-        provenance["fid_classifier"] = fid_classifier
+        provenance["fid_classifier"] = classifier.identity()
     result = evaluate_positions(predictor, datamodule, args.k, args.chunk, args.seed, classifier)
     samples_file = args.out.parent / SAMPLES_FILE  # before the record, which marks the evaluation done
     args.out.parent.mkdir(parents=True, exist_ok=True)

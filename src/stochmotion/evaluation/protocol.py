@@ -102,7 +102,9 @@ def evaluate(cfg: DictConfig, command_line: Sequence[str] = (), conf: Path | Non
         )
     if options.inception:
         sizes = OmegaConf.select(cfg, "evaluators.action")
-        extras["inception"] = action_classifier(datamodule, cfg.paths.cache_dir, sizes).predict_proba
+        classifier = action_classifier(datamodule, cfg.paths.cache_dir, sizes)
+        extras["inception"] = classifier.predict_proba
+        provenance["inception_classifier"] = classifier.identity()  # IS of two classifiers do not compare
     if options.quality:
         extras["quality"] = quality_hook(generators, output_dir / "quality", cfg, datamodule)
     metrics, samples = evaluate_method(predictor, datamodule, options, extras)

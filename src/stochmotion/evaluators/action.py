@@ -109,6 +109,10 @@ class ActionClassifierConfig:
         return {**dataclasses.asdict(self), "channels": list(self.channels)}
 
 
+#: what an evaluation records of the classifier it read (`ActionClassifier.identity`)
+IDENTITY_KEYS = ("directory", "key", "seed", "held_out_accuracy", "held_out_accuracy_per_class", "train_accuracy")
+
+
 class ActionClassifier(nn.Module):
     """An `HCN` with what it was trained on: classes, input conversion and metadata.
 
@@ -168,6 +172,15 @@ class ActionClassifier(nn.Module):
     @torch.no_grad()
     def accuracy(self, motions: torch.Tensor, labels: torch.Tensor) -> float:
         return float((self.predict_proba(motions).argmax(-1) == labels.cpu()).float().mean())
+
+    def identity(self) -> dict:
+        """Which classifier this is, as an evaluation records it: the cache key, seed and accuracies,
+        and the weights' sha256 (a classifier trained again elsewhere has the same key, not
+        always the same weights: one thread makes them the same on one kind of CPU only)."""
+        found = {key: self.metadata.get(key) for key in IDENTITY_KEYS}
+        weights = Path(self.metadata.get("directory") or "") / MODEL_FILE
+        found["weights_sha256"] = hashlib.sha256(weights.read_bytes()).hexdigest() if weights.is_file() else None
+        return found
 
     def constructor_arguments(self) -> dict:
         return {

@@ -13,7 +13,9 @@ from dataclasses import dataclass, field
 
 from stochmotion import methods
 from stochmotion.files import shown
-from stochmotion.reports.cells import Row, make_cell, select
+from stochmotion.reports.cells import Cell, Row, make_cell, select
+from stochmotion.reports.classifiers import COLUMN as IS_COLUMN
+from stochmotion.reports.classifiers import reference_classifier, same_classifier
 from stochmotion.reports.discovery import Result
 from stochmotion.reports.literature import literature_notes, literature_rows
 from stochmotion.reports.tables import TableSpec
@@ -37,12 +39,32 @@ def weight_norm_note(method: str, dataset: str, usable: Sequence[Result]) -> str
     )
 
 
+def column_cell(
+    usable: Sequence[Result],
+    problems: Sequence[Result],
+    metric: tuple[str, ...],
+    method: str,
+    dataset: str,
+    classifier: tuple | None,
+) -> Cell:
+    """`make_cell`, the Inception Score's from the evaluations of the table's one `classifier` only."""
+    if metric[0] != IS_COLUMN:
+        return make_cell(usable, problems, metric, method, dataset)
+    kept, apart = same_classifier(usable, classifier)
+    if apart and not kept:
+        return Cell(status="unavailable", notes=apart)
+    cell = make_cell(kept, problems, metric, method, dataset)
+    cell.notes += apart
+    return cell
+
+
 def has_results(method: str, results: Sequence[Result], setting: str) -> bool:
     return any(r.method == method and (r.baseline or r.setting == setting) for r in results)
 
 
 def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> list[Row]:
     rows = []
+    references = {group.dataset: reference_classifier(results, group.dataset, setting) for group in spec.groups}
     for method in (*spec.rows, *spec.references):
         if methods.is_ablation(method) and not has_results(method, results, setting):
             continue  # an ablation has a row only where it was run
@@ -51,7 +73,9 @@ def computed_rows(spec: TableSpec, results: Sequence[Result], setting: str) -> l
         for group in spec.groups:
             usable, problems = select(results, method, group.dataset, setting)
             for column in group.columns:
-                row.cells[(group.key, column.key)] = make_cell(usable, problems, column.metric, method, group.dataset)
+                row.cells[(group.key, column.key)] = column_cell(
+                    usable, problems, column.metric, method, group.dataset, references[group.dataset]
+                )
             note = weight_norm_note(method, group.dataset, usable) if spec.name == "table1" else None
             if note and note not in row.notes:
                 row.notes.append(note)
