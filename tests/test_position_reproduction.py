@@ -67,7 +67,7 @@ def test_the_position_protocol_trains_evaluates_archives_and_tables_every_run(re
     done = run_script(["-m", "stochmotion.drivers.reproduce", *args], cwd=ROOT, env=env)
     assert done.returncode == 0, done.stderr[-3000:]
 
-    run = reproduce.run_dir(runs, "h36m_positions", "none", 0)
+    run = reproduce.run_dir(runs, "h36m_positions", "none", 0, "position_protocol")
     baseline = reproduce.baseline_dir(runs, "h36m_positions", "zero_velocity")
     record = json.loads((run / POSITIONS_FILE).read_text())
     assert record["method"] == "none" and record["training_seed"] == 0 and record["global_step"] == 3
@@ -79,9 +79,9 @@ def test_the_position_protocol_trains_evaluates_archives_and_tables_every_run(re
     assert record["metrics"]["all"]["fid"] > 0 and zero["fid_classifier"] == record["fid_classifier"]  # one classifier
     # The archive keeps the records and the runs' small files, never a checkpoint.
     archived = out / reproduce.ARCHIVE / "h36m_positions"
-    assert json.loads((archived / "none-seed0" / POSITIONS_FILE).read_text()) == record
+    assert json.loads((archived / "position_protocol" / "none-seed0" / POSITIONS_FILE).read_text()) == record
     assert (archived / "zero_velocity" / POSITIONS_FILE).is_file() and (
-        archived / "none-seed0" / "config.yaml"
+        archived / "position_protocol" / "none-seed0" / "config.yaml"
     ).is_file()
     assert not list((out / reproduce.ARCHIVE).rglob("*.ckpt"))
     rows = {row["method"]: row for row in csv.DictReader(open(out / "table.csv"))}

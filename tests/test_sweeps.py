@@ -393,7 +393,7 @@ def test_the_position_protocol_s_runs_of_each_root_rotation_have_their_own_folde
     trained = [line for line in capsys.readouterr().out.splitlines() if " train.py " in line]
     assert trained[0].endswith(
         f"experiment=position_protocol data=h36m_positions conditioning=yan seed=0 "
-        f"hydra.run.dir={runs / 'h36m_positions' / 'yan-seed0'}"
+        f"hydra.run.dir={runs / 'h36m_positions' / 'position_protocol' / 'yan-seed0'}"
     )
     folder = runs / "h36m_positions" / "position_protocol_root_increments" / "yan-seed0"
     assert "experiment=position_protocol_root_increments " in trained[1] and trained[1].endswith(f"={folder}")

@@ -47,9 +47,10 @@ callbacks:
 # The scale of the position protocol's reproduction (`--scale position_protocol`): every scheme
 # trained, each run evaluated by python -m stochmotion.evaluation.positions (K = 50 over every
 # test window), zero velocity on the protocol's 48-vectors as the reference row. Its runs go to
-# RUNS/h36m_positions/<method>-seed<n>; those of the extra setting, the root's rotation as the
-# release's increments, to RUNS/h36m_positions/position_protocol_root_increments/.
+# RUNS/h36m_positions/position_protocol/<method>-seed<n>; those of the extra setting, the root's
+# rotation as the release's increments, to RUNS/h36m_positions/position_protocol_root_increments/.
 scale:
   protocol: positions
   seeds: [0]
+  settings: [position_protocol]
   extra_settings: [position_protocol_root_increments]
