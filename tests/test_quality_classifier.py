@@ -214,3 +214,26 @@ def test_real_motions_from_a_data_module():
     assert torch.equal(real, qc.real_motions(datamodule, 20, 60, seed=0))
     with pytest.raises(ValueError, match="windows"):
         qc.real_motions(datamodule, 31, 60, seed=0)
+
+
+def test_a_quality_classifier_trains_on_one_thread_whatever_the_caller_s_setting(monkeypatch):
+    real, generated = motions(48, 1), motions(48, 2)
+    seen = []
+    fit = qc.fit_classifier
+
+    def counting_fit(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return fit(*args, **kwargs)
+
+    monkeypatch.setattr(qc, "fit_classifier", counting_fit)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        two, first = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
+        assert torch.get_num_threads() == 2  # restored
+        torch.set_num_threads(1)
+        one, second = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
+    finally:
+        torch.set_num_threads(before)
+    assert seen == [1, 1] and first["held_out_accuracy"] == second["held_out_accuracy"]
+    assert all(torch.equal(a, b) for a, b in zip(two.state_dict().values(), one.state_dict().values()))

@@ -67,6 +67,7 @@ from stochmotion.evaluators.common import (
     MODEL_FILE,
     curve_csv,
     fit_classifier,
+    one_thread,
     random_indices,
     read_saved_classifier,
     seeded,
@@ -235,8 +236,10 @@ def _fit(
     device,
     progress: bool,
 ) -> tuple[QualityClassifier, list[dict]]:
-    """One classifier trained on x[train], its curve measured on x[held]."""
-    with seeded(seed):
+    """One classifier trained on x[train], its curve measured on x[held], on one CPU thread
+    whatever the caller's setting, so that a Quality is the same in every process on one kind
+    of CPU (a layer's sums split over threads round differently)."""
+    with seeded(seed), one_thread():
         flat = motion_features(x[train]).flatten(0, 1)  # (N_train T, D)
         classifier = QualityClassifier(
             flat.shape[-1], config.hidden_size, config.n_layers, None if inputs is None else inputs.to_dict()
