@@ -400,3 +400,11 @@ def test_the_position_protocol_s_runs_of_each_root_rotation_have_their_own_folde
     # Its evaluation and report have fixed options: extra ones are refused, not dropped.
     assert reproduce.main([*args, "--eval-arg", "k=10"]) == 2
     assert "--eval-arg: the position_protocol scale's evaluation and report" in capsys.readouterr().err
+
+
+def test_an_interrupted_evaluation_is_evaluated_again_over_what_it_left(tmp_path):
+    steps = steps_for(scales.load("cpu_small"))
+    run = tmp_path / "yan-seed0"
+    assert not any("overwrite" in word for word in steps.evaluate_command(run, ()))
+    (run / "eval" / "quality").mkdir(parents=True)  # a Quality classifier written, no samples yet
+    assert "overwrite=true" in steps.evaluate_command(run, ())

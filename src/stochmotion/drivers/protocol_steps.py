@@ -91,7 +91,9 @@ class PaperSteps(ProtocolSteps):
         return baseline_command(baseline, dataset, out, self.scale, overrides)
 
     def evaluate_command(self, run_dir: Path, eval_args: Sequence[str]) -> list[str]:
-        overrides = [*eval_args, *(["overwrite=true"] if (run_dir / "eval" / "samples.npz").exists() else [])]
+        # Reached only without eval/metrics.json: what an earlier, interrupted evaluation left (its
+        # samples, its Quality classifier's folder) is replaced.
+        overrides = [*eval_args, *(["overwrite=true"] if (run_dir / "eval").exists() else [])]
         return evaluate_command(run_dir, self.scale, overrides)
 
     def report_command(self, archived: Path, runs: Path, out: Path, report_args: Sequence[str]) -> list[str]:
