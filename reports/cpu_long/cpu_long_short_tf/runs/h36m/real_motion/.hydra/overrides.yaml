@@ -4,3 +4,4 @@
 - n_conditions=50
 - euler_k=50
 - quality_n=2000
+- overwrite=true

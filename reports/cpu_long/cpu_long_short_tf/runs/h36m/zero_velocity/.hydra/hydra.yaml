@@ -119,10 +119,11 @@ hydra:
     - n_conditions=50
     - euler_k=50
     - quality_n=2000
+    - overwrite=true
   job:
     name: evaluate
     chdir: false
-    override_dirname: baseline=zero_velocity,data=h36m,euler_k=50,k=50,n_conditions=50,quality_n=2000
+    override_dirname: baseline=zero_velocity,data=h36m,euler_k=50,k=50,n_conditions=50,overwrite=true,quality_n=2000
     id: ???
     num: ???
     config_name: evaluate
