@@ -408,3 +408,19 @@ def test_an_interrupted_evaluation_is_evaluated_again_over_what_it_left(tmp_path
     assert not any("overwrite" in word for word in steps.evaluate_command(run, ()))
     (run / "eval" / "quality").mkdir(parents=True)  # a Quality classifier written, no samples yet
     assert "overwrite=true" in steps.evaluate_command(run, ())
+
+
+def test_a_run_moved_since_keeps_the_iterations_the_earlier_record_read(tmp_path):
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    run = runs / "h36m_positions" / "yan-seed0"
+    run.mkdir(parents=True)
+    (run / "metrics.json").write_text(json.dumps({"global_step": 800}))
+    command = ["python", "train.py", "conditioning=yan", f"hydra.run.dir={run}"]
+    start = {"invocation": "one", "event": "start", "command": "one", "started": "2026-01-01T00:00:00"}
+    step = {"invocation": "one", **step_entry("train", "h36m_positions", "yan", command, 0, 400.0, 0.0)}
+    (runs / LOG_FILE).write_text("".join(json.dumps(e) + "\n" for e in (start, step)))
+    write_record(runs, out)
+    shutil.move(run, runs / "h36m_positions" / "elsewhere")  # the log's command no longer finds it
+    record = json.loads(write_record(runs, out)[0].read_text())
+    assert record["steps"][0]["iterations"] == 800
+    assert record["training_speed"]["h36m_positions/yan"]["iterations_per_second"] == 2.0

@@ -11,7 +11,8 @@ The record is cumulative: the invocations and steps of an OUT/reproduction.json 
 that the log no longer holds (an earlier sitting's runs folder, another machine's) are kept
 beside the log's, so a report made in parts names every command that made it. Each training
 step gets its run's `iterations` (metrics.json's global_step, read from the run when the record
-is written), and the record's `training_speed` gives, per run, iterations over the wall time of
+is written, or kept from the earlier record where the run has moved since), and the record's
+`training_speed` gives, per run, iterations over the wall time of
 its train and resume commands (whole commands: start-up, data, validation and checkpoints
 included; the runs of `--jobs N` side by side, each on its share of the cores).
 """
@@ -89,6 +90,27 @@ def with_iterations(step: dict) -> dict:
     return {**step, "iterations": iterations} if isinstance(iterations, int) else step
 
 
+def with_recorded_iterations(log: list[dict], record: Path) -> list[dict]:
+    """The log's steps, each training step with the `iterations` an earlier OUT/reproduction.json
+    gave the same step (invocation, start and command), so that a run moved or removed since
+    keeps them (`with_iterations` reads only the runs still where their commands put them)."""
+    try:
+        earlier = json.loads(record.read_text()).get("steps", [])
+    except (OSError, ValueError, AttributeError):
+        return log
+    known = {_step_key(step): step["iterations"] for step in earlier if "iterations" in step}
+    return [
+        {**entry, "iterations": known[_step_key(entry)]}
+        if entry.get("event") == "step" and "iterations" not in entry and _step_key(entry) in known
+        else entry
+        for entry in log
+    ]
+
+
+def _step_key(step: dict) -> tuple:
+    return step.get("invocation"), step.get("started"), tuple(step.get("command") or ())
+
+
 def training_speed(steps: Sequence[dict]) -> dict:
     """Per run (`dataset/method`) whose every training step succeeded and knows its iterations:
     the iterations, the wall time of its train and resume commands, and their ratio."""
@@ -159,7 +181,7 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
     json_path, md_path = out / "reproduction.json", out / "REPRODUCTION.md"
     log = read_log(runs)
     logged = {e["invocation"] for e in log if "invocation" in e}
-    summary = summarise(earlier_entries(json_path, logged) + log)
+    summary = summarise(earlier_entries(json_path, logged) + with_recorded_iterations(log, json_path))
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomically(json_path, json.dumps(summary, indent=1) + "\n")
     minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731
