@@ -17,7 +17,7 @@ from position_release import miniature_files
 from stochmotion import geometry as g
 from stochmotion.data import positions
 from stochmotion.data.datamodule import MotionDataModule
-from stochmotion.data.root_rotation import recorded_representation, representation
+from stochmotion.data.root_rotation import recorded_representation, representation, short_representation
 from stochmotion.evaluation.positions import sample_positions
 from stochmotion.evaluation.root_drift import root_increments
 from stochmotion.reports.position_records import read_records
@@ -116,3 +116,9 @@ def test_records_before_the_option_read_as_the_increments(tmp_path):
         (tmp_path / name / "position_protocol.json").write_text(json.dumps(record))
     read = [r["representation"] for r in read_records(tmp_path)]
     assert read == [representation("quaternions", "relative"), representation("quaternions", "increments")]
+
+
+def test_a_figure_names_a_representation_in_a_few_words():
+    assert short_representation(representation("quaternions", "relative")) == "root relative"
+    assert short_representation(representation("quaternions", "increments")) == "root increments"
+    assert short_representation("positions") == "positions"

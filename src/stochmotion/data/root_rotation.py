@@ -22,7 +22,14 @@ import torch
 from stochmotion.data.position_kinematics import ROOT_ROTATIONS, root_orientations
 from stochmotion.geometry import expmap_to_rotmat, quat_conjugate, quat_multiply, quat_sign_continuity, rotmat_to_quat
 
-__all__ = ["ROOT_ROTATIONS", "absolute_root", "check_root_rotation", "relative_to", "representation"]
+__all__ = [
+    "ROOT_ROTATIONS",
+    "absolute_root",
+    "check_root_rotation",
+    "relative_to",
+    "representation",
+    "short_representation",
+]
 
 #: what a position-protocol row predicts (its record's "representation"): positions, or rotations
 #: through forward kinematics with the root's rotation of `ROOT_ROTATIONS`
@@ -36,6 +43,14 @@ def representation(space: str, root_rotation: str = "increments") -> str:
     if space == "positions":
         return "positions"
     return f"rotations through forward kinematics, {_ROOT_WORDS[root_rotation]}"
+
+
+def short_representation(name: str) -> str:
+    """A few words of a representation's name, for a figure's labels: "root relative", "positions"."""
+    for root in _ROOT_WORDS:
+        if name == representation("quaternions", root):
+            return f"root {root}"
+    return name
 
 
 def recorded_representation(name: str | None) -> str | None:

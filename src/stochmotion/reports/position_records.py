@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stochmotion import methods
-from stochmotion.data.root_rotation import recorded_representation
+from stochmotion.data.root_rotation import recorded_representation, short_representation
 from stochmotion.files import shown
 from stochmotion.training.rundir import POSITIONS_FILE
 
@@ -112,7 +112,7 @@ def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
     # method has rows of two (the figure's row labels have little room).
     labels = [label for label, _ in chosen]
     return [
-        (label.split(" (")[0] + (f", {representation}" if labels.count(label) > 1 else ""), path)
+        (label.split(" (")[0] + (f", {short_representation(representation)}" if labels.count(label) > 1 else ""), path)
         for (label, representation), (_, path) in sorted(chosen.items())
     ]
 
