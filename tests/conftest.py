@@ -188,3 +188,27 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+def trained_at_two_then_one_thread(monkeypatch, module, train):
+    """`train()` with the caller at two torch threads, then at one, `module.fit_classifier`
+    counting the threads it ran on: (what each call returned, the threads seen). The caller's
+    setting is restored after each call and at the end."""
+    import torch
+
+    seen, fit = [], module.fit_classifier
+
+    def counting_fit(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return fit(*args, **kwargs)
+
+    monkeypatch.setattr(module, "fit_classifier", counting_fit)
+    before, results = torch.get_num_threads(), []
+    try:
+        for threads in (2, 1):
+            torch.set_num_threads(threads)
+            results.append(train())
+            assert torch.get_num_threads() == threads  # restored
+    finally:
+        torch.set_num_threads(before)
+    return results, seen

@@ -8,6 +8,7 @@ import math
 
 import pytest
 import torch
+from conftest import trained_at_two_then_one_thread
 
 from stochmotion.data.datamodule import MotionDataModule
 from stochmotion.evaluators import action as ac
@@ -222,22 +223,11 @@ def test_cli_errors(capsys):
 def test_a_classifier_trains_on_one_thread_whatever_the_caller_s_setting(monkeypatch):
     config = ac.ActionClassifierConfig(n_frames=16, epochs=1, **TINY)
     train, val = toy_clips(64, seed=1), toy_clips(32, seed=2)
-    seen = []
-    fit = ac.fit_classifier
-
-    def counting_fit(*args, **kwargs):
-        seen.append(torch.get_num_threads())
-        return fit(*args, **kwargs)
-
-    monkeypatch.setattr(ac, "fit_classifier", counting_fit)
-    before = torch.get_num_threads()
-    try:
-        torch.set_num_threads(2)
-        two, _ = ac.train_action_classifier(train, val, ["still", "swinging"], config, seed=0, progress=False)
-        assert torch.get_num_threads() == 2  # restored
-        torch.set_num_threads(1)
-        one, _ = ac.train_action_classifier(train, val, ["still", "swinging"], config, seed=0, progress=False)
-    finally:
-        torch.set_num_threads(before)
+    results, seen = trained_at_two_then_one_thread(
+        monkeypatch,
+        ac,
+        lambda: ac.train_action_classifier(train, val, ["still", "swinging"], config, seed=0, progress=False),
+    )
+    (two, _), (one, _) = results
     assert seen == [1, 1]
     assert all(torch.equal(a, b) for a, b in zip(two.network.state_dict().values(), one.network.state_dict().values()))

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from conftest import trained_at_two_then_one_thread
 
 from stochmotion.evaluators import cli
 from stochmotion.evaluators import quality as qc
@@ -218,22 +219,9 @@ def test_real_motions_from_a_data_module():
 
 def test_a_quality_classifier_trains_on_one_thread_whatever_the_caller_s_setting(monkeypatch):
     real, generated = motions(48, 1), motions(48, 2)
-    seen = []
-    fit = qc.fit_classifier
-
-    def counting_fit(*args, **kwargs):
-        seen.append(torch.get_num_threads())
-        return fit(*args, **kwargs)
-
-    monkeypatch.setattr(qc, "fit_classifier", counting_fit)
-    before = torch.get_num_threads()
-    try:
-        torch.set_num_threads(2)
-        two, first = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
-        assert torch.get_num_threads() == 2  # restored
-        torch.set_num_threads(1)
-        one, second = qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
-    finally:
-        torch.set_num_threads(before)
+    results, seen = trained_at_two_then_one_thread(
+        monkeypatch, qc, lambda: qc.train_quality_classifier(real, generated, seed=0, config=CONFIG, progress=False)
+    )
+    (two, first), (one, second) = results
     assert seen == [1, 1] and first["held_out_accuracy"] == second["held_out_accuracy"]
     assert all(torch.equal(a, b) for a, b in zip(two.state_dict().values(), one.state_dict().values()))

@@ -424,3 +424,24 @@ def test_a_run_moved_since_keeps_the_iterations_the_earlier_record_read(tmp_path
     record = json.loads(write_record(runs, out)[0].read_text())
     assert record["steps"][0]["iterations"] == 800
     assert record["training_speed"]["h36m_positions/yan"]["iterations_per_second"] == 2.0
+
+
+def test_an_invocation_is_dirty_only_where_code_was_changed(tmp_path):
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    runs.mkdir()
+    starts = [
+        {"invocation": name, "event": "start", "command": name, "started": f"2026-01-0{i}T00:00:00", "git": git}
+        for i, (name, git) in enumerate(
+            (
+                ("logs", {"commit": "c1", "dirty": True, "changed_files": ["pp.log", "launched_at"]}),
+                ("code", {"commit": "c1", "dirty": True, "changed_files": ["src/stochmotion/model.py", "x.log"]}),
+            ),
+            start=1,
+        )
+    ]
+    (runs / LOG_FILE).write_text("".join(json.dumps(e) + "\n" for e in starts))
+    json_path, md_path = write_record(runs, out)
+    assert [i["git"]["dirty"] for i in json.loads(json_path.read_text())["invocations"]] == [False, True]
+    text = md_path.read_text()
+    assert "`c1` (uncommitted files no run reads: launched_at, pp.log)" in text
+    assert "`c1` with uncommitted changes to src/stochmotion/model.py (uncommitted files no run reads: x.log)" in text

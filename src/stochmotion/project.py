@@ -76,8 +76,20 @@ def versions() -> dict[str, str | None]:
 # ------------------------------------------------------------------------------ the facts of a record
 
 
+#: what a run reads besides its data: the package, the configs, the entry points, the pins. A
+#: change to any other file (a console log, a stamp, a document) cannot change a result.
+CODE_PATHS = ("src/", "conf/", "baselines/", "metrics/", "bench/", "constraints/", "train.py", "evaluate.py")
+CODE_FILES = ("pyproject.toml", "Makefile")
+
+
+def code_changes(changed_files: list[str]) -> list[str]:
+    """The changed files that a run could read (`CODE_PATHS`, `CODE_FILES`)."""
+    return [path for path in changed_files if path.startswith(CODE_PATHS) or path in CODE_FILES]
+
+
 def git_state() -> dict:
-    """The commit of the working tree, and the files that differ from it (changed or not yet added)."""
+    """The commit of the working tree, the files that differ from it (changed or not yet added),
+    and whether any of them is code (`dirty`: `code_changes`)."""
 
     def git(*args: str) -> str:
         done = subprocess.run(["git", *args], cwd=project_root(()), capture_output=True, text=True)
@@ -85,7 +97,11 @@ def git_state() -> dict:
 
     # Porcelain lines are "XY path": the status columns may start with a space.
     changed = [line[3:] for line in git("status", "--porcelain").splitlines() if line.strip()]
-    return {"commit": git("rev-parse", "HEAD").strip() or None, "dirty": bool(changed), "changed_files": changed}
+    return {
+        "commit": git("rev-parse", "HEAD").strip() or None,
+        "dirty": bool(code_changes(changed)),
+        "changed_files": changed,
+    }
 
 
 def machine() -> dict:

@@ -23,7 +23,7 @@ from stochmotion.data import positions
 from stochmotion.data.prepare import PreparedRelease
 from stochmotion.data.releases import release_layout
 from stochmotion.files import write_text_atomically
-from stochmotion.project import git_state, machine
+from stochmotion.project import code_changes, git_state, machine
 
 #: the protocol's test windows on the complete release, per subject (literature/position_protocol.md)
 COMPLETE_RELEASE_WINDOWS = {"S9": 3041, "S11": 2127}  # 5168 in all
@@ -160,10 +160,10 @@ def _bones(release: PreparedRelease) -> dict:
 
 
 def short_commit(git: dict) -> str | None:
-    """`git_state()`'s commit, 7 hex digits, with "-dirty" when files under src/ differ from it."""
+    """`git_state()`'s commit, 7 hex digits, with "-dirty" when code differs from it (`code_changes`)."""
     if not git.get("commit"):
         return None
-    dirty = any(path.startswith("src/") for path in git.get("changed_files", []))
+    dirty = bool(code_changes(git.get("changed_files", [])))
     return git["commit"][:7] + ("-dirty" if dirty else "")
 
 

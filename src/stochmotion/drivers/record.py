@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stochmotion.files import shown, shown_in, write_text_atomically
-from stochmotion.project import project_root
+from stochmotion.project import code_changes, project_root
 
 LOG_FILE = "reproduction_log.jsonl"
 STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
@@ -148,9 +148,18 @@ def earlier_entries(record: Path, logged: set[str]) -> list[dict]:
     return entries + earlier_steps
 
 
+def with_code_changes(start: dict) -> dict:
+    """An invocation's start with `git.dirty` whether code was changed (`code_changes`), also for
+    one logged when it meant any file."""
+    git = start.get("git")
+    if not isinstance(git, dict) or "changed_files" not in git:
+        return start
+    return {**start, "git": {**git, "dirty": bool(code_changes(git["changed_files"]))}}
+
+
 def summarise(entries: list[dict]) -> dict:
     """Invocations, and wall times per dataset, method and step over all of them."""
-    invocations = {e["invocation"]: e for e in entries if e.get("event") == "start"}
+    invocations = {e["invocation"]: with_code_changes(e) for e in entries if e.get("event") == "start"}
     ends = {e["invocation"]: e for e in entries if e.get("event") == "end"}
     steps = sorted((with_iterations(e) for e in entries if e.get("event") == "step"), key=lambda e: e["started"])
     per_method: dict = defaultdict(lambda: defaultdict(float))
@@ -200,7 +209,11 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
     ]
     for inv in summary["invocations"]:
         git = inv.get("git", {})
-        dirty = f" with uncommitted changes to {', '.join(git['changed_files'])}" if git.get("dirty") else ""
+        # Classified again from the files, so that an invocation logged before `dirty` meant code is read alike.
+        code = code_changes(git.get("changed_files", []))
+        others = sorted(set(git.get("changed_files", [])) - set(code))
+        dirty = f" with uncommitted changes to {', '.join(code)}" if code else ""
+        dirty += f" (uncommitted files no run reads: {', '.join(others)})" if others else ""
         took = f"{minutes(inv['wall_s'])} min" if inv.get("wall_s") is not None else "interrupted"
         lines += [
             f"- {inv['started']} ({took}): `{shown_in(inv['command'], project_root(()))}`",
