@@ -63,3 +63,15 @@ def test_a_classifier_names_itself_with_its_weights(tmp_path):
         next(model.network.parameters()).add_(1.0)
     model.save_weights(tmp_path / "model.pt")
     assert model.identity()["weights_sha256"] != first["weights_sha256"]
+
+
+def test_one_classifier_is_one_key_accuracies_and_weights_and_the_majority_wins_ties_first():
+    from stochmotion.reports.classifiers import identity, majority, same
+
+    a, b, a_unhashed = identity(A), identity(B), identity({**A, "weights_sha256": None})
+    a_retrained = identity({**A, "weights_sha256": "c" * 32})
+    assert same(a, a_unhashed) and same(a_unhashed, a)  # a record older than the hash is read as A
+    assert not same(a, a_retrained) and not same(a, b)
+    assert not same(a, None) and same(None, None) and identity("not a record") is None
+    assert majority([b, None, a, a_unhashed]) == a  # A twice (the unhashed copy counts), B once
+    assert majority([b, a]) == b and majority([None, None]) is None

@@ -15,6 +15,7 @@ from pathlib import Path
 from stochmotion import methods
 from stochmotion.data.root_rotation import recorded_representation, short_representation
 from stochmotion.files import shown
+from stochmotion.reports import classifiers
 from stochmotion.training.rundir import POSITIONS_FILE
 
 
@@ -117,15 +118,9 @@ def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
     ]
 
 
-def classifier_of(record: dict) -> tuple:
-    """What tells two FID classifiers apart in the records: the cache key and the accuracies
-    (every record has them), and the weights' sha256 where the record gives it."""
-    fid = record.get("fid_classifier") or {}
-    return fid.get("key"), fid.get("held_out_accuracy"), fid.get("train_accuracy"), fid.get("weights_sha256")
-
-
-def _same(a: tuple, b: tuple) -> bool:
-    return a[:3] == b[:3] and (a[3] is None or b[3] is None or a[3] == b[3])
+def classifier_of(record: dict) -> tuple | None:
+    """The FID classifier a record names (`classifiers.identity`), or None."""
+    return classifiers.identity(record.get("fid_classifier"))
 
 
 def other_classifiers(records: Sequence[dict]) -> list[dict]:
@@ -135,5 +130,5 @@ def other_classifiers(records: Sequence[dict]) -> list[dict]:
     if not with_fid:
         return []
     kinds = [classifier_of(r) for r in with_fid]
-    shared = max(kinds, key=lambda kind: sum(_same(kind, other) for other in kinds))
-    return [r for r, kind in zip(with_fid, kinds) if not _same(kind, shared)]
+    shared = classifiers.majority(kinds)
+    return [r for r, kind in zip(with_fid, kinds) if not classifiers.same(kind, shared)]
