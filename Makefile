@@ -28,7 +28,7 @@ REPRODUCE_DATASET := $(if $(filter file,$(origin DATASET)),all,$(DATASET))
 
 .PHONY: install constraints train test data tables docs bench gpu-wheelhouse lint format clean
 .PHONY: sweep-table1 sweep-table23 sweep-table2 sweep-table3 sweep-fig56 reproduce-cpu reproduce-cpu-long
-.PHONY: reproduce-positions
+.PHONY: reproduce-positions capacity
 
 # Pinned versions: constraints/py<X.Y>.txt holds the exact versions CI passed with for that Python;
 # `make install` uses it when it exists. LATEST=1 installs the newest versions pyproject.toml
@@ -81,13 +81,21 @@ data: $(STAMP)
 
 # Tables 1-3 (Markdown, LaTeX, CSV), the claims' verdicts, Figures 4-6 and the samples GIF from the runs
 # below RUNS; the position protocol's table and figures from its archived records (OUT/position_protocol/runs);
+# the capacity point (cpu_long_short_tf at 128 and 256 units) once the 256-unit runs are archived;
 # then the README's verdict blocks from the committed reports' claims.csv.
 # Existing reports in OUT are kept unless FORCE=1.
 POSITION_RECORDS := $(OUT)/position_protocol/runs
+CAPACITY_RUNS := $(OUT)/cpu_long/cpu_long_short_tf/runs $(OUT)/cpu_long/cpu_long_short_tf_h256/runs
 tables: $(STAMP)
 	$(PY) -m stochmotion.reports --runs $(RUNS) --out $(OUT) $(if $(FORCE),--force) $(ARGS)
 	$(if $(wildcard $(POSITION_RECORDS)),$(PY) -m stochmotion.reports.positions --records $(POSITION_RECORDS) --out $(OUT)/position_protocol)
+	$(if $(filter 2,$(words $(wildcard $(CAPACITY_RUNS)))),$(MAKE) --no-print-directory capacity)
 	$(MAKE) --no-print-directory docs
+
+# make capacity: cpu_long_short_tf's Yan and Mix-and-Match at 128 and 256 units side by side
+# (OUT/cpu_long/capacity: capacity.md, capacity.json, capacity.png; stochmotion.reports.capacity).
+capacity: $(STAMP)
+	$(PY) -m stochmotion.reports.capacity --runs $(CAPACITY_RUNS) --out $(OUT)/cpu_long/capacity
 
 # make docs: the README's verdict blocks and the documents whose numbers come from generated files
 # (docs/templates/ -> docs/performance.md, docs/evaluators.md, reports/*/FINDINGS.md, reports/position_protocol/DATA.md), from what reports/ holds now;
