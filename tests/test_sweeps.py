@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -226,6 +227,26 @@ def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(t
             directory = reproduce.run_dir(tmp_path / "runs", "h36m", method, 0, setting)
             assert directory.parent.name == setting
             assert any(f"experiment={setting} " in line and f"hydra.run.dir={directory}" in line for line in trained)
+
+
+def test_with_jobs_the_trained_runs_are_evaluated_side_by_side_on_their_share_of_the_cores(tmp_path, monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    repro = reproduce.Reproduction(scales.load("smoke"), tmp_path / "runs", tmp_path / "out", jobs=2)
+    both_running = threading.Barrier(2, timeout=20)  # broken, failing the steps, unless two evaluate at once
+    evaluated: list[tuple[str, str | None]] = []
+
+    def step(kind, dataset, method, command, env=None):
+        if kind == "evaluate":
+            both_running.wait()
+            evaluated.append((method, (env or {}).get("OMP_NUM_THREADS")))
+        return True
+
+    monkeypatch.setattr(repro, "step", step)
+    monkeypatch.setattr(repro, "train", lambda *args, **kwargs: True)
+    monkeypatch.setattr(repro, "wants_curves", lambda dataset, method: False)
+    repro.dataset("h36m", ("yan", "mixmatch"))
+    assert sorted(evaluated) == [("mixmatch", "2"), ("yan", "2")]
 
 
 def test_one_setting_of_a_scale_trains_and_reports_alone_into_its_own_folder(tmp_path, capsys):

@@ -21,7 +21,8 @@ trains every method under each of them, in `RUNS/<dataset>/<experiment>/<method>
 the report gives one table per setting. `--settings A` trains and reports setting A alone, into
 `OUT/A/` by default (`reports/cpu_long/cpu_long/`), so that the settings of a scale too long for
 one sitting can be run one at a time and each report stands on its own. `--jobs N` trains N runs
-at a time, each with its share of the cores (`OMP_NUM_THREADS`); evaluations run one at a time.
+at a time, each with its share of the cores (`OMP_NUM_THREADS`), then evaluates them N at a time
+with the same shares.
 
 Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` and
 `RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. An
@@ -197,16 +198,20 @@ class Reproduction:
         )
         return self.step("train", dataset, label, command, env)
 
-    def evaluate(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
+    def evaluate(
+        self, dataset: str, method: str, setting: str | None = None, seed: int | None = None, env: dict | None = None
+    ) -> None:
         seed = self.seed if seed is None else seed
         directory = self.run_dir(dataset, method, setting, seed)
         if (directory / self.protocol.evaluation_done).is_file():
             print(f"= {directory}: evaluated already")
             return
         label = self.label(method, setting, seed)
-        self.step("evaluate", dataset, label, self.protocol.evaluate_command(directory, self.eval_args))
+        self.step("evaluate", dataset, label, self.protocol.evaluate_command(directory, self.eval_args), env)
 
-    def quality_curves(self, dataset: str, method: str, setting: str | None = None, seed: int | None = None) -> None:
+    def quality_curves(
+        self, dataset: str, method: str, setting: str | None = None, seed: int | None = None, env: dict | None = None
+    ) -> None:
         seed = self.seed if seed is None else seed
         directory = self.run_dir(dataset, method, setting, seed)
         # A checkpoint without a step in its name has no row (the curves skip it).
@@ -217,12 +222,14 @@ class Reproduction:
         if steps and all(rows.get(s, {}).get("quality") for s in steps):
             print(f"= {directory}: quality curve measured already")
             return
-        self.step("curves", dataset, self.label(method, setting, seed), curves_command([directory], self.scale))
+        self.step("curves", dataset, self.label(method, setting, seed), curves_command([directory], self.scale), env)
 
-    def after_training(self, dataset: str, method: str, setting: str | None, seed: int | None = None) -> None:
-        self.evaluate(dataset, method, setting, seed)
+    def after_training(
+        self, dataset: str, method: str, setting: str | None, seed: int | None = None, env: dict | None = None
+    ) -> None:
+        self.evaluate(dataset, method, setting, seed, env)
         if self.wants_curves(dataset, method):
-            self.quality_curves(dataset, method, setting, seed)
+            self.quality_curves(dataset, method, setting, seed, env)
 
     def dataset(self, dataset: str, methods: tuple[str, ...]) -> None:
         for baseline in () if self.train_only else self.protocol.baselines():
@@ -234,14 +241,15 @@ class Reproduction:
                 if (self.train(dataset, method, setting, seed=seed) or self.dry_run) and not self.train_only:
                     self.after_training(dataset, method, setting, seed)
             return
-        # N trainings at a time, each with its share of the cores; the evaluations after all of them,
-        # one at a time with every core (an evaluation beside N trainings would slow them all).
+        # N trainings at a time, each with its share of the cores; then the evaluations (and curves)
+        # of the trained runs, N at a time with the same shares, so that every core has work (an
+        # evaluation beside N trainings would slow them all).
         env = thread_env(self.jobs)
         with ThreadPoolExecutor(max_workers=self.jobs) as pool:
             trained = list(pool.map(lambda run: self.train(dataset, run[1], run[0], env, run[2]), runs))
-        for (setting, method, seed), done in zip(runs, trained):
-            if (done or self.dry_run) and not self.train_only:
-                self.after_training(dataset, method, setting, seed)
+        ready = [run for run, done in zip(runs, trained) if (done or self.dry_run) and not self.train_only]
+        with ThreadPoolExecutor(max_workers=self.jobs) as pool:
+            list(pool.map(lambda run: self.after_training(dataset, run[1], run[0], run[2], env), ready))
 
     # -- record
     def report(self) -> None:
