@@ -119,6 +119,7 @@ reproduce-cpu: $(STAMP)
 # make reproduce-cpu-long: Human3.6M, 20K iterations, two teacher-forcing lengths, JOBS runs at a time.
 # SETTINGS=cpu_long (or cpu_long_short_tf): one teacher-forcing length alone, reported into
 # reports/cpu_long/<setting>/ (about 100 minutes on 2 cores for Yan and Mix-and-Match).
+# SETTINGS=cpu_long_short_tf_h256: the same at 256 units, then `make capacity` sets the widths side by side.
 # LONG_METHODS: what this target trains unless METHODS is given; a Makefile default, not a scale's
 # (the driver trains every method at any scale unless --methods says otherwise).
 LONG_METHODS := yan,mixmatch
@@ -126,6 +127,7 @@ reproduce-cpu-long: $(STAMP)
 	$(PY) -m stochmotion.drivers.reproduce --scale cpu_long --dataset h36m --methods $(if $(METHODS),$(METHODS),$(LONG_METHODS)) \
 		--jobs $(if $(filter 1,$(JOBS)),2,$(JOBS)) $(if $(SEEDS),--seeds $(SEEDS)) --runs $(RUNS)/cpu_long \
 		$(if $(SETTINGS),--settings $(SETTINGS) --out $(OUT)/cpu_long/$(SETTINGS),--out $(OUT)/cpu_long) $(ARGS)
+	$(if $(filter cpu_long_short_tf_h256,$(SETTINGS)),$(MAKE) --no-print-directory capacity)
 
 # make reproduce-positions [METHODS=mixmatch,yan] [SEEDS=0,1,2]: the position protocol (SPEC 4.4) of
 # DLow, GSPS, BeLFusion and HumanMAC: every scheme at 10K iterations, JOBS runs at a time (default 2),
