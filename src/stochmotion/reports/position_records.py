@@ -124,8 +124,9 @@ def classifier_of(record: dict) -> tuple | None:
 
 
 def other_classifiers(records: Sequence[dict]) -> list[dict]:
-    """The records whose FID comes from another classifier than the one most records share (on a
-    tie, the first record's in the order given): their FIDs cannot stand beside the others'."""
+    """The records whose FID comes from another classifier than the one most records name (on a
+    tie, the first record's in the order given), or that name none where others do: their FIDs
+    cannot stand beside the others'."""
     with_fid = [r for r in records if (r.get("metrics") or {}).get("all", {}).get("fid") is not None]
     if not with_fid:
         return []
