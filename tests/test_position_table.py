@@ -255,3 +255,13 @@ def test_an_fid_from_another_classifier_is_left_out_and_named(tmp_path):
     )
     assert "FID left out of" in markdown and "walker_seed2" in markdown.split("FID left out of")[1].split("\n")[0]
     assert "zero_velocity" not in markdown.split("FID left out of")[1].split("\n")[0]
+
+
+def test_a_record_naming_no_fid_classifier_is_set_apart_only_where_others_name_one():
+    from stochmotion.reports.position_records import other_classifiers
+
+    named = {"key": "k1", "held_out_accuracy": 0.41, "train_accuracy": 0.68}
+    with_classifier = [record("walker", seed, WALKER[seed]) | {"fid_classifier": named} for seed in (0, 1)]
+    unnamed = record("walker", 2, WALKER[2])
+    assert other_classifiers([unnamed, *with_classifier]) == [unnamed]
+    assert other_classifiers([unnamed, record("yan", 0, YAN[0])]) == []  # none names one: all stand together
