@@ -35,17 +35,18 @@ from omegaconf import OmegaConf
 
 from stochmotion import methods
 from stochmotion.files import shown
+from stochmotion.reports.cells import lookup
 from stochmotion.reports.claims import welch
 from stochmotion.reports.discovery import collect
 from stochmotion.reports.figures import save
 from stochmotion.training.rundir import LOG_FILE
 
-# (key, label, how to read it from eval/metrics.json)
-FINAL = (
-    ("kl_test", "test KL", lambda m: m.get("kl_test")),
-    ("kl_train", "Tr KL", lambda m: m.get("kl_train")),
-    ("diversity", "diversity", lambda m: m.get("diversity")),
-    ("latent_diversity", "latent diversity", lambda m: (m.get("latent_diversity") or {}).get("mean")),
+# (key, label, where eval/metrics.json holds it: `cells.lookup`'s path)
+FINAL: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("kl_test", "test KL", ("kl_test",)),
+    ("kl_train", "Tr KL", ("kl_train",)),
+    ("diversity", "diversity", ("diversity",)),
+    ("latent_diversity", "latent diversity", ("latent_diversity", "mean")),
 )
 # (column, file, label, log scale) of the curves over training
 CURVES: tuple[tuple[str, str, str, bool], ...] = (
@@ -99,8 +100,8 @@ def groups(runs: Sequence[Run]) -> dict[tuple[str, int], list[Run]]:
     return grouped
 
 
-def values(runs: Sequence[Run], read) -> list[float]:
-    return [float(v) for v in (read(r.metrics) for r in runs) if v is not None]
+def values(runs: Sequence[Run], where: tuple[str, ...]) -> list[float]:
+    return [float(v) for v in (lookup(r.metrics, where) for r in runs) if v is not None]
 
 
 def compare(wide: list[float], base: list[float]) -> dict:
@@ -129,16 +130,16 @@ def summarise(runs: Sequence[Run]) -> dict:
     for (method, width), members in grouped.items():
         row: dict = {"method": method, "width": width, "seeds": [r.seed for r in members]}
         row["runs"] = [shown(r.path) for r in members]
-        for key, _, read in FINAL:
-            found = values(members, read)
+        for key, _, where in FINAL:
+            found = values(members, where)
             row[key] = {"values": found, "mean": statistics.fmean(found) if found else None}
             row[key]["std"] = statistics.stdev(found) if len(found) > 1 else None
         rows.append(row)
     for method in dict.fromkeys(r.method for r in runs):
         widths = sorted(w for m, w in grouped if m == method)
         for width in widths[1:]:
-            for key, _, read in FINAL:
-                wide, base = values(grouped[(method, width)], read), values(grouped[(method, widths[0])], read)
+            for key, _, where in FINAL:
+                wide, base = values(grouped[(method, width)], where), values(grouped[(method, widths[0])], where)
                 entry = {"method": method, "metric": key, "width": width, "against": widths[0]}
                 comparisons.append({**entry, **compare(wide, base)})
     return {"rows": rows, "comparisons": comparisons}
