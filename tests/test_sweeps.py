@@ -215,6 +215,30 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     assert list((tmp_path / "runs" / "h36m").glob("yan-seed0.attempt-*"))
 
 
+def test_a_run_gone_with_its_machine_but_archived_is_not_trained_again(tmp_path, capsys):
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    steps = steps_for(scales.load("smoke"))
+    archived = out / reproduce.ARCHIVE / reproduce.run_dir(runs, "h36m", "yan", 0).relative_to(runs)
+    (archived / steps.evaluation_done).parent.mkdir(parents=True)
+    (archived / steps.evaluation_done).write_text("{}")
+    baseline = out / reproduce.ARCHIVE / "h36m" / reproduce.baselines()[0]
+    baseline.mkdir(parents=True)
+    (baseline / steps.baseline_done).write_text("{}")
+    (out / reproduce.ARCHIVE / "h36m" / "none-seed0" / "csv").mkdir(parents=True)  # archived, never evaluated
+    repro = reproduce.Reproduction(scales.load("smoke"), runs, out, dry_run=True, jobs=2)
+    repro.dataset("h36m", ("yan", "none", "mixmatch"))
+    printed = capsys.readouterr().out.splitlines()
+    trained = [line for line in printed if " train.py " in line]
+    assert len(trained) == 2 and not any("conditioning=yan " in line for line in trained)
+    assert any(line.startswith(f"= {runs / 'h36m' / 'yan-seed0'}: evaluated and archived already") for line in printed)
+    evaluated = [line for line in printed if " evaluate.py baseline=" in line]
+    first, *others = (reproduce.baseline_dir(runs, "h36m", name) for name in reproduce.baselines())
+    assert len(evaluated) == len(others) and not any(f"hydra.run.dir={first}" in line for line in evaluated)
+    # A live folder goes first: it is resumed or evaluated as ever, whatever the archive holds.
+    (runs / "h36m" / "yan-seed0").mkdir(parents=True)
+    assert repro.archived(runs / "h36m" / "yan-seed0", steps.evaluation_done) is None
+
+
 def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(tmp_path, capsys):
     scale = dataclasses.replace(scales.load("smoke"), settings=("smoke", "cpu_small"))
     reproduction = reproduce.Reproduction(scale, tmp_path / "runs", tmp_path / "out", dry_run=True, jobs=2)

@@ -25,7 +25,10 @@ at a time, each with its share of the cores (`OMP_NUM_THREADS`), then evaluates 
 with the same shares.
 
 Resumable: the runs live at fixed places, `RUNS/<dataset>/<method>-seed<seed>/` and
-`RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. An
+`RUNS/<dataset>/<baseline>/`, and a step whose output exists is not redone. A run or baseline
+whose folder is gone (it did not outlive its machine) but whose evaluated record is archived
+in OUT/runs at the same path is not redone either: it stands in the tables from the archive
+(delete the archived folder to train it again). An
 interrupted training run continues from its last.ckpt (`train.py resume=`); one that left no
 checkpoint is moved aside (`<dir>.attempt-<time>`) and started again. A failed step is
 recorded and the others go on; the exit status is non-zero if any failed. `--train-only` trains
@@ -148,10 +151,24 @@ class Reproduction:
         return result.returncode == 0
 
     # -- one dataset
+    def archived(self, directory: Path, done: str) -> Path | None:
+        """The archived copy of a run or baseline folder (OUT/runs, at its path below RUNS) where
+        the folder is gone and the copy holds its evaluation's record `done`: evaluated and
+        archived by an earlier invocation, on a machine that did not keep its directory."""
+        if directory.exists():
+            return None
+        copy = self.out / ARCHIVE / directory.relative_to(self.runs)
+        if not (copy / done).is_file():
+            return None
+        print(f"= {directory}: evaluated and archived already, in {copy}; not redone")
+        return copy
+
     def baseline(self, dataset: str, baseline: str) -> None:
         out = baseline_dir(self.runs, dataset, baseline)
         if (out / self.protocol.baseline_done).is_file():
             print(f"= {out}: evaluated already")
+            return
+        if self.archived(out, self.protocol.baseline_done):
             return
         self.step("baseline", dataset, baseline, self.protocol.baseline_command(dataset, baseline, out, self.eval_args))
 
@@ -235,7 +252,13 @@ class Reproduction:
         for baseline in () if self.train_only else self.protocol.baselines():
             self.baseline(dataset, baseline)
         # Seed-major: the first seed of every method finishes before the next seed starts.
-        runs = [(setting, method, seed) for seed in self.seeds for setting in self.settings() for method in methods]
+        runs = [
+            (setting, method, seed)
+            for seed in self.seeds
+            for setting in self.settings()
+            for method in methods
+            if not self.archived(self.run_dir(dataset, method, setting, seed), self.protocol.evaluation_done)
+        ]
         if self.jobs == 1:  # each run evaluated as soon as it is trained, so a stopped invocation keeps it
             for setting, method, seed in runs:
                 if (self.train(dataset, method, setting, seed=seed) or self.dry_run) and not self.train_only:
