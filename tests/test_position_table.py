@@ -265,3 +265,28 @@ def test_a_record_naming_no_fid_classifier_is_set_apart_only_where_others_name_o
     unnamed = record("walker", 2, WALKER[2])
     assert other_classifiers([unnamed, *with_classifier]) == [unnamed]
     assert other_classifiers([unnamed, record("yan", 0, YAN[0])]) == []  # none names one: all stand together
+
+
+def test_summary_json_gives_documents_the_table_s_means_and_the_claims_intervals(records, tmp_path):
+    rows, _, _ = made(records, tmp_path)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    names = {FK: "root relative", "positions": "positions"}
+    computed = [r for r in rows if r["source"] == "computed"]
+    assert sum(len(methods) for methods in summary["rows"].values()) == len(computed)
+    for row in computed:
+        entry = summary["rows"][names[row["representation"]]][row["method"]]
+        assert entry["n"] == int(row["n"]) and ";".join(map(str, entry["seeds"])) == row["seeds"]
+        for subset in ("all", "with_neighbours"):
+            for metric in positions.METRICS:
+                cell, key = entry[subset][metric], f"{subset}/{metric}"
+                assert cell["mean"] == (number(row[key]) and pytest.approx(number(row[key]))), key
+                assert cell["low"] == (number(row[f"{key}/low"]) and pytest.approx(number(row[f"{key}/low"])))
+                assert cell["n"] == int(row[f"{key}/n"] or 0)
+    with open(tmp_path / "out" / "claims.csv", newline="") as stream:
+        claims = list(csv.DictReader(stream))
+    assert claims and sum(len(groups) for groups in summary["verdicts"].values()) == len(claims)
+    for claim in claims:
+        verdict = summary["verdicts"][claim["id"]][claim["group"]]
+        assert verdict["verdict"] == claim["verdict"] and verdict["text"] == claim["text"]
+        assert verdict["better"]["n"] == int(claim["n_better"]) and verdict["worse"]["n"] == int(claim["n_worse"])
+        assert verdict["low"] == (number(claim["low"]) and pytest.approx(number(claim["low"])))

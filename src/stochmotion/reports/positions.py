@@ -11,7 +11,8 @@ seeds, with n and, where n >= 2, the 95 % Student-t interval over seeds (`claims
 reports/literature.csv, each number as printed with its status. `write_outputs` writes table.md,
 table.csv, table.tex and fig_apd_ade.png into the out folder, each naming the command that made
 it and the records' commands and machines, the verdicts (claims.md, claims.csv:
-`stochmotion.reports.position_claims`) and fig_samples.png
+`stochmotion.reports.position_claims`), summary.json (our rows and the verdicts for documents:
+`stochmotion.reports.position_summary`) and fig_samples.png
 (`stochmotion.reports.position_samples`) where the runs' samples are on this machine.
 
 APD, ADE, FDE, MMADE and MMFDE are in metres (distances between the protocol's 48-vectors),
@@ -52,6 +53,7 @@ from stochmotion.reports.position_records import (
     source_line,
 )
 from stochmotion.reports.position_samples import draw_position_samples
+from stochmotion.reports.position_summary import write_summary
 from stochmotion.reports.render import latex_escape, number
 from stochmotion.training.rundir import POSITIONS_FILE
 
@@ -343,8 +345,8 @@ def apd_ade_figure(table: PositionTable, path: Path) -> Path:
 
 def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path, command: str) -> list[Path]:
     """table.md, table.csv, table.tex and fig_apd_ade.png of `records` beside the published rows, in
-    `out`, and fig_samples.png where the records' samples are on this machine (`samples_entries`;
-    otherwise an existing figure is kept)."""
+    `out`, with claims.md, claims.csv and summary.json, and fig_samples.png where the records'
+    samples are on this machine (`samples_entries`; otherwise an existing figure is kept)."""
     out.mkdir(parents=True, exist_ok=True)
     table = build(records, literature, command)
     written = [
@@ -353,7 +355,8 @@ def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path
         write_text_atomically(out / FILES[2], to_latex(table)),
         apd_ade_figure(table, out / FILES[3]),
     ]
-    written += write_position_claims(position_verdicts(table.rows), out, command)
+    verdicts = position_verdicts(table.rows)
+    written += [*write_position_claims(verdicts, out, command), write_summary(table.rows, verdicts, out, command)]
     entries = samples_entries(records)
     return written + ([draw_position_samples(entries, out / SAMPLES_FIGURE)] if entries else [])
 
