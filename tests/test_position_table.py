@@ -290,3 +290,30 @@ def test_summary_json_gives_documents_the_table_s_means_and_the_claims_intervals
         assert verdict["verdict"] == claim["verdict"] and verdict["text"] == claim["text"]
         assert verdict["better"]["n"] == int(claim["n_better"]) and verdict["worse"]["n"] == int(claim["n_worse"])
         assert verdict["low"] == (number(claim["low"]) and pytest.approx(number(claim["low"])))
+
+
+def test_the_samples_figure_is_kept_where_the_samples_of_one_of_its_rows_are_gone(tmp_path, capsys):
+    from test_position_samples import arrays
+    from test_position_samples import write as write_samples
+
+    walker, yan, later = (
+        record(m, seed, values) | {"path": tmp_path / f"{m}{seed}" / POSITIONS_FILE}
+        for m, seed, values in (("walker", 0, WALKER[0]), ("yan", 0, YAN[0]), ("yan", 1, YAN[1]))
+    )
+    walker["samples_file"] = str(write_samples(tmp_path / "walker.npz", **arrays(seed=1)))
+    yan["samples_file"] = str(tmp_path / "gone" / "yan.npz")  # its run's folder did not outlive its machine
+    later["samples_file"] = str(write_samples(tmp_path / "yan1.npz", **arrays(seed=2)))
+    entries, missing = position_records.samples_entries([walker, yan, later])
+    assert [name for name, _ in entries] == ["Walker et al."] and missing == ["Yan et al."]  # its seed 0, not 1
+    out, literature = tmp_path / "out", read_literature(LITERATURE)[0]
+    figure = out / positions.SAMPLES_FIGURE
+    assert figure in positions.write_outputs([walker, yan, later], literature, out, "cmd")  # none yet: drawn
+    drawn = figure.read_bytes()
+    (tmp_path / "gone").mkdir()
+    write_samples(tmp_path / "gone" / "yan.npz", **arrays(seed=3))
+    assert figure in positions.write_outputs([walker, yan], literature, out, "cmd")  # every row's: redrawn
+    full = figure.read_bytes()
+    assert full != drawn
+    (tmp_path / "gone" / "yan.npz").unlink()
+    assert figure not in positions.write_outputs([walker, yan], literature, out, "cmd")
+    assert figure.read_bytes() == full and "kept: no samples here of Yan et al." in capsys.readouterr().err

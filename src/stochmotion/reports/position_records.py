@@ -97,25 +97,26 @@ def source_line(record: dict) -> str:
     )
 
 
-def samples_entries(records: Sequence[dict]) -> list[tuple[str, Path]]:
-    """(label, samples file) of the records whose kept samples are on this machine, one per method
-    and representation (its lowest training seed), in the table's order. The samples hold poses,
-    so they stay beside the runs and are never archived: on another machine there are none."""
+def samples_entries(records: Sequence[dict]) -> tuple[list[tuple[str, Path]], list[str]]:
+    """(entries, missing): (label, samples file) of each method and representation's lowest training
+    seed whose kept samples are on this machine, in the table's order, and the labels of those
+    whose samples are not. The samples hold poses, so they stay beside the runs and are never
+    archived: on another machine, or once a run's folder is gone, there are none."""
     chosen: dict[tuple, tuple] = {}
     for record in records:
-        path = Path(record.get("samples_file") or "")
         key = (methods.label(record["method"]), record.get("representation") or "")
         seed = record.get("training_seed")
         order = -1 if seed is None else int(seed)
-        if path.is_file() and (key not in chosen or order < chosen[key][0]):
-            chosen[key] = (order, path)
+        if key not in chosen or order < chosen[key][0]:
+            chosen[key] = (order, Path(record.get("samples_file") or ""))
     # A row is its method's short label ("Yan et al."), with the representation only where one
     # method has rows of two (the figure's row labels have little room).
     labels = [label for label, _ in chosen]
-    return [
+    named = [
         (label.split(" (")[0] + (f", {short_representation(representation)}" if labels.count(label) > 1 else ""), path)
         for (label, representation), (_, path) in sorted(chosen.items())
     ]
+    return [(n, p) for n, p in named if p.is_file()], [n for n, p in named if not p.is_file()]
 
 
 def classifier_of(record: dict) -> tuple | None:

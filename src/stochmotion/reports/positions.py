@@ -345,8 +345,9 @@ def apd_ade_figure(table: PositionTable, path: Path) -> Path:
 
 def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path, command: str) -> list[Path]:
     """table.md, table.csv, table.tex and fig_apd_ade.png of `records` beside the published rows, in
-    `out`, with claims.md, claims.csv and summary.json, and fig_samples.png where the records'
-    samples are on this machine (`samples_entries`; otherwise an existing figure is kept)."""
+    `out`, with claims.md, claims.csv and summary.json, and fig_samples.png from the records'
+    samples on this machine (`samples_entries`); an existing figure is kept where the samples of
+    any of its rows are not here."""
     out.mkdir(parents=True, exist_ok=True)
     table = build(records, literature, command)
     written = [
@@ -357,7 +358,10 @@ def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path
     ]
     verdicts = position_verdicts(table.rows)
     written += [*write_position_claims(verdicts, out, command), write_summary(table.rows, verdicts, out, command)]
-    entries = samples_entries(records)
+    entries, missing = samples_entries(records)
+    if missing and (out / SAMPLES_FIGURE).is_file():  # a figure of some rows would replace one of all
+        print(f"{shown(out / SAMPLES_FIGURE)} kept: no samples here of {', '.join(missing)}", file=sys.stderr)
+        return written
     return written + ([draw_position_samples(entries, out / SAMPLES_FIGURE)] if entries else [])
 
 
