@@ -109,6 +109,26 @@ def test_reports_draw_every_figure_from_runs(tmp_path):
     assert "h36m_mixmatch` (mixmatch on h36m)" in index and "barsoum: no curves" in index
 
 
+def test_fig4_of_a_run_whose_samples_are_gone_is_kept_not_redrawn_from_another(tmp_path):
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        run = runs / f"h36m_mixmatch_seed{seed}"
+        (run / "eval").mkdir(parents=True)
+        (run / "config.yaml").write_text(
+            json.dumps({"method": "mixmatch", "seed": seed, "data": {"dataset": "h36m"}, "conditioning": {}})
+        )
+        (run / "metrics.json").write_text("{}")
+        (run / "eval" / "metrics.json").write_text(json.dumps({"method": "mixmatch", "dataset": "h36m"}))
+    write_samples(runs / "h36m_mixmatch_seed1" / "eval" / "samples.npz")  # seed 0's, archived, has none
+    out = tmp_path / "out"
+    assert reports_main(["--runs", str(runs), "--out", str(out)]) == 0  # no figure yet: seed 1's is drawn
+    assert "h36m_mixmatch_seed1` (mixmatch on h36m)" in (out / "index.md").read_text()
+    (out / "fig4_samples.png").write_bytes(b"seed 0's figure")
+    assert reports_main(["--runs", str(runs), "--out", str(out), "--force"]) == 0
+    assert (out / "fig4_samples.png").read_bytes() == b"seed 0's figure"
+    assert "kept as they were: no samples here of" in (out / "index.md").read_text()
+
+
 # ------------------------------------------------------------------ the training curves
 
 

@@ -14,10 +14,11 @@ from stochmotion.reports.discovery import Result
 FIGURE_FILES = ("fig4_samples.png", "samples.gif", "fig5_latent_diversity.png", "fig6_diversity_quality.png")
 
 
-def pick_samples(results: Sequence[Result], path: Path | None) -> Result | None:
+def pick_samples(results: Sequence[Result], path: Path | None, with_samples_only: bool = True) -> Result | None:
     """The result Fig. 4 and the GIF show: `path` if given, else a method of conf/ with fig4
-    (Mix-and-Match) on Human3.6M, lowest seed; failing that, another trained scheme."""
-    with_samples = [r for r in results if r.samples is not None and r.method and r.dataset]
+    (Mix-and-Match) on Human3.6M, lowest seed; failing that, another trained scheme. Among the
+    results whose samples.npz is here, or (`with_samples_only=False`) among all of them."""
+    with_samples = [r for r in results if (r.samples is not None or not with_samples_only) and r.method and r.dataset]
     if path is not None:
         return next((r for r in with_samples if r.path.resolve() == path.resolve()), None)
     featured, trained = methods.drawn_in("fig4"), methods.schemes()
@@ -33,7 +34,16 @@ def draw_figures(
 ) -> tuple[list[Path], list[str]]:
     paths, problems = [], []
     chosen = pick_samples(results, samples_run)
-    if chosen is None:
+    preferred = pick_samples(results, samples_run, with_samples_only=False)
+    if samples_run is None and preferred not in (None, chosen) and (out / FIGURE_FILES[0]).is_file():
+        # The result the figures show has no samples here (an archived run: samples hold poses
+        # and are never archived): the figures drawn from it stay, not replaced by another's.
+        problems.append(
+            "fig4 and samples.gif kept as they were: no samples here of "
+            f"`{shown(preferred.path)}`, the run they would show"
+        )
+        chosen = None
+    elif chosen is None:
         reason = (
             f"no evaluated run at {samples_run}" if samples_run else "no evaluated result with a samples.npz was found"
         )
