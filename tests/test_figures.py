@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -127,6 +128,13 @@ def test_fig4_of_a_run_whose_samples_are_gone_is_kept_not_redrawn_from_another(t
     assert reports_main(["--runs", str(runs), "--out", str(out), "--force"]) == 0
     assert (out / "fig4_samples.png").read_bytes() == b"seed 0's figure"
     assert "kept as they were: no samples here of" in (out / "index.md").read_text()
+    # The same run archived (no samples) and live (its samples): drawn from the live one.
+    live = tmp_path / "live" / "h36m_mixmatch_seed0"
+    shutil.copytree(runs / "h36m_mixmatch_seed0", live)
+    write_samples(live / "eval" / "samples.npz")
+    assert reports_main(["--runs", str(runs), str(live.parent), "--out", str(out), "--force"]) == 0
+    assert (out / "fig4_samples.png").read_bytes() != b"seed 0's figure"
+    assert "live/h36m_mixmatch_seed0` (mixmatch on h36m)" in (out / "index.md").read_text()
 
 
 # ------------------------------------------------------------------ the training curves

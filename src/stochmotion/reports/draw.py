@@ -14,18 +14,25 @@ from stochmotion.reports.discovery import Result
 FIGURE_FILES = ("fig4_samples.png", "samples.gif", "fig5_latent_diversity.png", "fig6_diversity_quality.png")
 
 
+def preference(result: Result) -> tuple:
+    """The order in which results are shown in Fig. 4 and the GIF (lowest first): a method of conf/
+    with fig4 (Mix-and-Match), on Human3.6M, a trained scheme, then by setting and seed."""
+    featured, trained = methods.drawn_in("fig4"), methods.schemes()
+    return (
+        result.method not in featured,
+        result.dataset != "h36m",
+        result.method not in trained,
+        result.setting,
+        result.seed or 0,
+    )
+
+
 def pick_samples(results: Sequence[Result], path: Path | None, with_samples_only: bool = True) -> Result | None:
-    """The result Fig. 4 and the GIF show: `path` if given, else a method of conf/ with fig4
-    (Mix-and-Match) on Human3.6M, lowest seed; failing that, another trained scheme. Among the
-    results whose samples.npz is here, or (`with_samples_only=False`) among all of them."""
+    """The result Fig. 4 and the GIF show: `path` if given, else the first by `preference`; among
+    the results whose samples.npz is here, or (`with_samples_only=False`) among all of them."""
     with_samples = [r for r in results if (r.samples is not None or not with_samples_only) and r.method and r.dataset]
     if path is not None:
         return next((r for r in with_samples if r.path.resolve() == path.resolve()), None)
-    featured, trained = methods.drawn_in("fig4"), methods.schemes()
-
-    def preference(r: Result) -> tuple:
-        return (r.method not in featured, r.dataset != "h36m", r.method not in trained, r.setting, r.seed or 0)
-
     return min(with_samples, key=preference, default=None)
 
 
@@ -35,9 +42,10 @@ def draw_figures(
     paths, problems = [], []
     chosen = pick_samples(results, samples_run)
     preferred = pick_samples(results, samples_run, with_samples_only=False)
-    if samples_run is None and preferred not in (None, chosen) and (out / FIGURE_FILES[0]).is_file():
-        # The result the figures show has no samples here (an archived run: samples hold poses
-        # and are never archived): the figures drawn from it stay, not replaced by another's.
+    gone = chosen is None or preferred is None or preference(chosen) != preference(preferred)
+    if samples_run is None and preferred is not None and gone and (out / FIGURE_FILES[0]).is_file():
+        # The run the figures show has no samples here (archived only: samples hold poses and
+        # are never archived): the figures drawn from it stay, not replaced by another run's.
         problems.append(
             "fig4 and samples.gif kept as they were: no samples here of "
             f"`{shown(preferred.path)}`, the run they would show"
