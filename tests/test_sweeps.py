@@ -35,6 +35,7 @@ from stochmotion.drivers.sweeps import (
     main,
     training_runs,
 )
+from stochmotion.files import shown
 from stochmotion.project import machine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -237,6 +238,21 @@ def test_a_run_gone_with_its_machine_but_archived_is_not_trained_again(tmp_path,
     # A live folder goes first: it is resumed or evaluated as ever, whatever the archive holds.
     (runs / "h36m" / "yan-seed0").mkdir(parents=True)
     assert repro.archived(runs / "h36m" / "yan-seed0", steps.evaluation_done) is None
+
+
+def test_the_record_names_paths_as_the_checkout_holding_out_sees_them(tmp_path, monkeypatch):
+    other = tmp_path / "other_checkout"  # e.g. the main checkout, written into from a worktree
+    (other / "conf").mkdir(parents=True)
+    (other / "conf" / "train.yaml").write_text("{}")
+    (other / "train.py").write_text("")
+    monkeypatch.setattr(reproduce.Reproduction, "dataset", lambda self, dataset, methods: None)
+    monkeypatch.setattr(reproduce.Reproduction, "report", lambda self: None)
+    runs, out = other / "runs" / "smoke", other / "reports" / "smoke"
+    assert reproduce.main(["--scale", "smoke", "--dataset", "h36m", "--runs", str(runs), "--out", str(out)]) == 0
+    text = (out / "REPRODUCTION.md").read_text()
+    assert "Runs: `runs/smoke`" in text and "--runs runs/smoke --out reports/smoke`" in text
+    assert str(other) not in text
+    assert shown(other / "x") == str(other / "x")  # outside the driver, relative to the working directory
 
 
 def test_a_scale_with_settings_trains_each_method_under_each_in_its_own_folder(tmp_path, capsys):

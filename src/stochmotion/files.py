@@ -4,7 +4,8 @@ how paths are shown.
 Everything the platform saves goes through `atomic_path` (a file: configs, metrics, samples,
 checkpoints, downloads) or `write_directory_atomically` (a folder: prepared releases, trained
 evaluators): it is written under a temporary name beside its destination, on the same file
-system, and renamed into place once complete.
+system, and renamed into place once complete. `shown` and `shown_in` print paths relative to the
+checkout a report describes.
 """
 
 from __future__ import annotations
@@ -74,12 +75,30 @@ def write_directory_atomically(
             shutil.rmtree(old, ignore_errors=True)
 
 
+_shown_from: Path | None = None  # `shown_relative_to`'s root, while its block runs
+
+
+@contextmanager
+def shown_relative_to(root: Path | None) -> Iterator[None]:
+    """Within the block, `shown` and `shown_in` without a `root` make paths relative to `root`
+    rather than to the working directory (None: no change). A report written into another
+    checkout than the one it runs from (a worktree at a fixed commit, say) then names its paths
+    as that checkout sees them."""
+    global _shown_from
+    before, _shown_from = _shown_from, None if root is None else Path(root).absolute()
+    try:
+        yield
+    finally:
+        _shown_from = before
+
+
 def _root(root: Path | None) -> Path:
-    return Path(root or Path.cwd()).absolute()
+    return Path(root or _shown_from or Path.cwd()).absolute()
 
 
 def shown(path: Path | str, root: Path | None = None) -> str:
-    """A path as reports print it: relative to `root` (the working directory) when it lies below it.
+    """A path as reports print it: relative to `root` (the working directory, or the root of
+    `shown_relative_to`) when it lies below it.
 
     Reports and records made from the repository root then name `runs/...` rather than a
     machine's absolute path, and stay valid in any clone; other paths stay absolute.

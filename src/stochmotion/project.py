@@ -47,6 +47,15 @@ def project_root(needs: tuple[str, ...] = ("conf/train.yaml", "train.py")) -> Pa
     return root
 
 
+def checkout_of(path: Path) -> Path | None:
+    """The checkout of the project that holds `path` (the nearest folder above it with train.py and
+    conf/train.yaml), or None."""
+    for folder in [path.absolute(), *path.absolute().parents]:
+        if (folder / "train.py").is_file() and (folder / "conf" / "train.yaml").is_file():
+            return folder
+    return None
+
+
 def default_literature() -> Path:
     """reports/literature.csv of the checkout (the working directory or $STOCHMOTION_ROOT)."""
     return _candidate_root() / LITERATURE

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stochmotion.files import shown, shown_in, write_text_atomically
-from stochmotion.project import code_changes, project_root
+from stochmotion.project import code_changes
 
 LOG_FILE = "reproduction_log.jsonl"
 STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
@@ -201,7 +201,7 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
         "",
         "Commands ran from the repository root; paths below it are shown relative to it.",
         "",
-        f"Runs: `{shown(runs, project_root(()))}`. The invocations took {minutes(elapsed)} min from start to "
+        f"Runs: `{shown(runs)}`. The invocations took {minutes(elapsed)} min from start to "
         f"end; the steps' wall times add up to {minutes(wall['total'])} min (steps of parallel jobs overlap).",
         "",
         "## Invocations",
@@ -216,7 +216,7 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
         dirty += f" (uncommitted files no run reads: {', '.join(others)})" if others else ""
         took = f"{minutes(inv['wall_s'])} min" if inv.get("wall_s") is not None else "interrupted"
         lines += [
-            f"- {inv['started']} ({took}): `{shown_in(inv['command'], project_root(()))}`",
+            f"- {inv['started']} ({took}): `{shown_in(inv['command'])}`",
             f"  - git commit `{git.get('commit')}`{dirty}",
         ]
     machines = {json.dumps(inv.get("machine"), sort_keys=True) for inv in summary["invocations"]}
@@ -258,14 +258,10 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
             )
     lines += ["", "## Steps", "", "Every command, in order, with its exit status and wall time:", ""]
     for e in summary["steps"]:
-        lines.append(
-            f"- {e['started']} `{shown_in(e['command'], project_root(()))}`: "
-            f"exit {e['returncode']}, {e['wall_s']:.0f} s"
-        )
+        lines.append(f"- {e['started']} `{shown_in(e['command'])}`: exit {e['returncode']}, {e['wall_s']:.0f} s")
     if summary["failed_steps"]:
         lines += ["", "## Failed steps", ""] + [
-            f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'], project_root(()))}`"
-            for e in summary["failed_steps"]
+            f"- {e['dataset']}/{e['method']} {e['step']}: `{shown_in(e['command'])}`" for e in summary["failed_steps"]
         ]
     write_text_atomically(md_path, "\n".join(lines) + "\n")
     return json_path, md_path

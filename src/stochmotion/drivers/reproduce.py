@@ -38,7 +38,9 @@ evaluation is still being settled, and a later invocation without it evaluates a
 Record (stochmotion.drivers.record): `RUNS/reproduction_log.jsonl` gets a line per invocation
 and per step (command, exit status, wall time), across all invocations; from it
 `OUT/reproduction.json` and `OUT/REPRODUCTION.md` give the exact commands, the git commit, the
-machine and the wall times per dataset, method and step.
+machine and the wall times per dataset, method and step. The record and the report show paths
+relative to the checkout that holds OUT (`stochmotion.files.shown_relative_to`), also when the
+driver runs from another one.
 
 `--scale smoke` swaps the cpu_small settings for seconds-long ones (tests of this machinery).
 
@@ -70,7 +72,8 @@ from stochmotion.drivers.protocol_steps import PAPER_DATASETS, PositionSteps, so
 from stochmotion.drivers.record import LOG_FILE, step_entry, write_record
 from stochmotion.drivers.steps import run, thread_env
 from stochmotion.evaluation.curves import checkpoint_step, read_curves
-from stochmotion.project import git_state, machine
+from stochmotion.files import shown_relative_to
+from stochmotion.project import checkout_of, git_state, machine, project_root
 from stochmotion.reports.discovery import ATTEMPT, training_status
 from stochmotion.scales import Scale
 from stochmotion.training.rundir import CURVES_FILE
@@ -413,13 +416,16 @@ def main(argv: list[str] | None = None) -> int:
     for dataset in chosen:
         reproduction.dataset(dataset, methods)
     reports = not (args.dry_run or args.train_only)
-    if reports:
-        write_record(runs, out)  # so that the report's index links it; rewritten below with the report's time
-    if not args.train_only:
-        reproduction.report()
-    reproduction.log(event="end", wall_s=round(time.time() - started, 1))
-    if reports:
-        write_record(runs, out)
+    # The record and the report name their paths as the checkout that holds OUT sees them, also
+    # when this one is another (a worktree at a fixed commit writing into the main checkout).
+    with shown_relative_to(checkout_of(out) or project_root(())):
+        if reports:
+            write_record(runs, out)  # so that the report's index links it; rewritten below with the report's time
+        if not args.train_only:
+            reproduction.report()
+        reproduction.log(event="end", wall_s=round(time.time() - started, 1))
+        if reports:
+            write_record(runs, out)
     for failure in reproduction.failures:
         print(f"failed: {failure}", file=sys.stderr)
     return 1 if reproduction.failures else 0
