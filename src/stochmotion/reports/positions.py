@@ -360,7 +360,7 @@ def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path
     written += [*write_position_claims(verdicts, out, command), write_summary(table.rows, verdicts, out, command)]
     entries, missing = samples_entries(records)
     if missing and (out / SAMPLES_FIGURE).is_file():  # a figure of some rows would replace one of all
-        print(f"{shown(out / SAMPLES_FIGURE)} kept: no samples here of {', '.join(missing)}", file=sys.stderr)
+        print(f"{shown(out / SAMPLES_FIGURE)} kept: no samples here of {'; '.join(missing)}", file=sys.stderr)
         return written
     return written + ([draw_position_samples(entries, out / SAMPLES_FIGURE)] if entries else [])
 
