@@ -17,7 +17,7 @@ from scipy import stats
 
 from stochmotion.data.root_rotation import representation as representation_name
 from stochmotion.files import shown
-from stochmotion.reports import position_records, positions
+from stochmotion.reports import position_records, position_summary, positions
 from stochmotion.reports.literature import read_literature
 from stochmotion.reports.render import latex_escape
 from stochmotion.training.rundir import POSITIONS_FILE
@@ -267,9 +267,9 @@ def test_a_record_naming_no_fid_classifier_is_set_apart_only_where_others_name_o
     assert other_classifiers([unnamed, record("yan", 0, YAN[0])]) == []  # none names one: all stand together
 
 
-def test_summary_json_gives_documents_the_table_s_means_and_the_claims_intervals(records, tmp_path):
+def test_position_summary_json_gives_documents_the_table_s_means_and_the_claims_intervals(records, tmp_path):
     rows, _, _ = made(records, tmp_path)
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = json.loads((tmp_path / "out" / "position_summary.json").read_text())
     names = {FK: "root relative", "positions": "positions"}
     computed = [r for r in rows if r["source"] == "computed"]
     assert sum(len(methods) for methods in summary["rows"].values()) == len(computed)
@@ -317,3 +317,13 @@ def test_the_samples_figure_is_kept_where_the_samples_of_one_of_its_rows_are_gon
     (tmp_path / "gone" / "yan.npz").unlink()
     assert figure not in positions.write_outputs([walker, yan], literature, out, "cmd")
     assert figure.read_bytes() == full and "kept: no samples here of Yan et al." in capsys.readouterr().err
+
+
+def test_the_committed_position_summary_is_what_its_archived_records_give(tmp_path):
+    committed = ROOT / "reports" / "position_protocol"
+    records = position_records.read_records(committed / "runs")
+    positions.write_outputs(records, read_literature(LITERATURE)[0], tmp_path, "cmd")
+    made = json.loads((tmp_path / position_summary.SUMMARY_JSON).read_text())
+    kept = json.loads((committed / position_summary.SUMMARY_JSON).read_text())
+    assert made["rows"] == kept["rows"] and made["verdicts"] == kept["verdicts"]
+    assert kept["command"].startswith("python -m stochmotion.reports.positions --records reports/position_protocol/runs")

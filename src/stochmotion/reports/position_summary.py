@@ -1,4 +1,4 @@
-"""The position protocol's numbers for documents: summary.json beside its table (SPEC 4.4).
+"""The position protocol's numbers for documents: position_summary.json beside its table (SPEC 4.4).
 
 `python -m stochmotion.reports.positions` writes it with the table; the documents whose numbers
 are read from it (reports/position_protocol/FINDINGS.md, through `stochmotion.reports.fill`) then
@@ -26,7 +26,7 @@ from stochmotion.files import write_text_atomically
 from stochmotion.reports.cells import Cell
 from stochmotion.reports.claims import Verdict, mean_interval
 
-SUMMARY_JSON = "summary.json"
+SUMMARY_JSON = "position_summary.json"
 
 
 def cell_summary(cell: Cell) -> dict:

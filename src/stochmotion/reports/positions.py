@@ -11,7 +11,7 @@ seeds, with n and, where n >= 2, the 95 % Student-t interval over seeds (`claims
 reports/literature.csv, each number as printed with its status. `write_outputs` writes table.md,
 table.csv, table.tex and fig_apd_ade.png into the out folder, each naming the command that made
 it and the records' commands and machines, the verdicts (claims.md, claims.csv:
-`stochmotion.reports.position_claims`), summary.json (our rows and the verdicts for documents:
+`stochmotion.reports.position_claims`), position_summary.json (our rows and the verdicts for documents:
 `stochmotion.reports.position_summary`) and fig_samples.png
 (`stochmotion.reports.position_samples`) where the runs' samples are on this machine.
 
@@ -345,7 +345,7 @@ def apd_ade_figure(table: PositionTable, path: Path) -> Path:
 
 def write_outputs(records: Sequence[dict], literature: Sequence[dict], out: Path, command: str) -> list[Path]:
     """table.md, table.csv, table.tex and fig_apd_ade.png of `records` beside the published rows, in
-    `out`, with claims.md, claims.csv and summary.json, and fig_samples.png from the records'
+    `out`, with claims.md, claims.csv and position_summary.json, and fig_samples.png from the records'
     samples on this machine (`samples_entries`); an existing figure is kept where the samples of
     any of its rows are not here."""
     out.mkdir(parents=True, exist_ok=True)
