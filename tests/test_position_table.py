@@ -326,4 +326,6 @@ def test_the_committed_position_summary_is_what_its_archived_records_give(tmp_pa
     made = json.loads((tmp_path / position_summary.SUMMARY_JSON).read_text())
     kept = json.loads((committed / position_summary.SUMMARY_JSON).read_text())
     assert made["rows"] == kept["rows"] and made["verdicts"] == kept["verdicts"]
-    assert kept["command"].startswith("python -m stochmotion.reports.positions --records reports/position_protocol/runs")
+    assert kept["command"].startswith(
+        "python -m stochmotion.reports.positions --records reports/position_protocol/runs"
+    )
