@@ -1,0 +1,4 @@
+- experiment=position_protocol
+- data=h36m_positions
+- conditioning=yan
+- seed=2
