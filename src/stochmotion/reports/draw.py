@@ -42,8 +42,8 @@ def draw_figures(
     paths, problems = [], []
     chosen = pick_samples(results, samples_run)
     preferred = pick_samples(results, samples_run, with_samples_only=False)
-    gone = chosen is None or preferred is None or preference(chosen) != preference(preferred)
-    if samples_run is None and preferred is not None and gone and (out / FIGURE_FILES[0]).is_file():
+    drawn_before = samples_run is None and (out / FIGURE_FILES[0]).is_file()
+    if drawn_before and preferred is not None and (chosen is None or preference(chosen) != preference(preferred)):
         # The run the figures show has no samples here (archived only: samples hold poses and
         # are never archived): the figures drawn from it stay, not replaced by another run's.
         problems.append(
