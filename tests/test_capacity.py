@@ -70,6 +70,8 @@ def test_each_width_is_a_row_and_a_wider_width_is_judged_against_the_narrowest(w
     text = (out / "capacity.md").read_text()
     assert "| Yan et al. (concatenation) | 256 | 0.5 (1) |" in text
     assert (out / "capacity.png").stat().st_size > 10_000
+    assert summary["by"]["yan"]["256"] == rows[("yan", 256)]  # the keyed views documents read
+    assert summary["against"]["mixmatch"]["kl_test"]["256"] == mixmatch_kl
 
 
 def test_a_resumed_runs_step_logged_twice_keeps_its_last_value(widths):

@@ -16,6 +16,7 @@ Written: capacity.png (the curves, mean over seeds per method and width), capaci
 capacity.md (the final values, mean ± std (n), and each wider width against the narrowest: the
 95 % Welch interval of the difference where both have two seeds or more; otherwise whether the
 wider runs' values lie outside the range of the narrowest's seeds, which is no verdict).
+capacity.json also holds them keyed by method and width (`by`, `against`), for documents.
 """
 
 from __future__ import annotations
@@ -142,7 +143,19 @@ def summarise(runs: Sequence[Run]) -> dict:
                 wide, base = values(grouped[(method, width)], where), values(grouped[(method, widths[0])], where)
                 entry = {"method": method, "metric": key, "width": width, "against": widths[0]}
                 comparisons.append({**entry, **compare(wide, base)})
-    return {"rows": rows, "comparisons": comparisons}
+    return {"rows": rows, "comparisons": comparisons, **keyed(rows, comparisons)}
+
+
+def keyed(rows: Sequence[dict], comparisons: Sequence[dict]) -> dict:
+    """The rows as by.METHOD.WIDTH and the comparisons as against.METHOD.METRIC.WIDTH: keys that
+    documents (`stochmotion.reports.fill`) can name, whatever order the runs were found in."""
+    by: dict[str, dict[str, dict]] = {}
+    against: dict[str, dict[str, dict[str, dict]]] = {}
+    for row in rows:
+        by.setdefault(row["method"], {})[str(row["width"])] = row
+    for c in comparisons:
+        against.setdefault(c["method"], {}).setdefault(c["metric"], {})[str(c["width"])] = c
+    return {"by": by, "against": against}
 
 
 def cell(entry: dict) -> str:
