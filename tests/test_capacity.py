@@ -9,7 +9,7 @@ import pytest
 import yaml
 from report_runs import fake_run
 
-from stochmotion.reports import capacity
+from stochmotion.reports import capacity, claims
 
 
 def run_at(root, method: str, width: int, seed: int, kl_test: float, diversity: float, val_kl: list[float]):
@@ -94,3 +94,29 @@ def test_no_run_of_the_methods_is_an_error_naming_the_folders(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
     with pytest.raises(SystemExit, match="no such runs folder"):
         capacity.main(["--runs", str(tmp_path / "absent"), "--out", str(tmp_path / "out")])
+
+
+def test_the_readme_s_capacity_block_is_written_from_capacity_json(widths, tmp_path):
+    out = tmp_path / "reports" / "capacity"
+    assert capacity.main(["--runs", *map(str, widths), "--out", str(out)]) == 0
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- capacity:reports/capacity -->\nold\n<!-- /capacity:reports/capacity -->\nrest\n")
+    assert claims.update_readme(readme, tmp_path) == ["reports/capacity"]
+    text = readme.read_text()
+    assert (
+        "old" not in text
+        and text.startswith("intro\n")
+        and text.endswith("<!-- /capacity:reports/capacity -->\nrest\n")
+    )
+    yan = next(line for line in text.splitlines() if line.startswith("| Yan et al."))
+    assert "128: 6 ± 0.2 (3); 256: 0.5 (1), outside the 128-unit range, no interval" in yan  # test KL
+    mixmatch = next(line for line in text.splitlines() if line.startswith("| Mix-and-Match"))
+    summary = json.loads((out / "capacity.json").read_text())
+    low, high = summary["against"]["mixmatch"]["kl_test"]["256"]["interval"]
+    assert f"no difference shown (2 and 3 seeds) [{low:.3g}, {high:.3g}]" in mixmatch
+    assert "[reports/capacity/capacity.md](reports/capacity/capacity.md)" in text
+    assert claims.update_readme(readme, tmp_path) and readme.read_text() == text  # regenerated, the same
+
+
+def test_a_capacity_block_without_its_file_says_so(tmp_path):
+    assert "does not exist (`make capacity`)" in capacity.readme_block(tmp_path / "absent")

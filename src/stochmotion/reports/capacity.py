@@ -196,6 +196,42 @@ def markdown(summary: dict, command: str, records: Sequence[Path], out: Path) ->
     return "\n".join(lines) + "\n"
 
 
+def short_verdict(c: dict) -> str:
+    """A comparison in a few words, for the README (its range and seeds are in the cells)."""
+    if "interval" in c:
+        return f"{c['verdict']} [{c['interval'][0]:.3g}, {c['interval'][1]:.3g}]"
+    if c["verdict"] == "no values":
+        return "no values"
+    return f"{c['verdict'].split()[0]} the {c['against']}-unit range, no interval"
+
+
+def readme_block(directory: Path, link_dir: Path | None = None) -> str:
+    """The README's lines for the capacity point of `directory` (its capacity.json): a method a row,
+    a final value a column, each width's cell and each wider width's comparison with the narrowest;
+    links to `link_dir` (the directory as the README names it; default `directory`)."""
+    path = directory / "capacity.json"
+    if not path.is_file():
+        return f"No capacity point yet: `{path}` does not exist (`make capacity`).\n"
+    summary = json.loads(path.read_text())
+    lines = ["| method | " + " | ".join(label for _, label, _ in FINAL) + " |", "|---" * (len(FINAL) + 1) + "|"]
+    for method, widths in summary["by"].items():
+        narrowest = min(widths, key=int)
+        cells = []
+        for key, _, _ in FINAL:
+            parts = [f"{narrowest}: {cell(widths[narrowest][key])}"]
+            for width in sorted(widths, key=int)[1:]:
+                against = summary["against"][method][key][width]
+                parts.append(f"{width}: {cell(widths[width][key])}, {short_verdict(against)}")
+            cells.append("; ".join(parts))
+        lines.append(f"| {methods.label(method)} | " + " | ".join(cells) + " |")
+    target = (link_dir or directory) / "capacity.md"
+    note = (
+        "Cells: hidden units: mean ± std (seeds) at each run's evaluated checkpoint; a wider width against "
+        f"the narrowest. Every number, with the curves over training: [{target}]({target})."
+    )
+    return "\n".join(lines) + "\n\n" + note + "\n"
+
+
 def figure(runs: Sequence[Run], out: Path) -> Path:
     grouped = groups(runs)
     widths = sorted({w for _, w in grouped})

@@ -17,7 +17,8 @@ otherwise "inconclusive (n seeds)"; with fewer than 2 seeds of either method, "i
 `OUT/claims.md` and `OUT/claims.csv` hold every verdict with its numbers. `--readme` rewrites the
 README's blocks between `<!-- claims:<dir> -->` and `<!-- /claims:<dir> -->` from
 `<dir>/claims.csv`, so that the README's verdicts cannot drift from the tables (`make tables`
-runs both).
+runs both); and its `<!-- capacity:<dir> -->` blocks from `<dir>/capacity.json`
+(`stochmotion.reports.capacity`).
 """
 
 from __future__ import annotations
@@ -268,7 +269,11 @@ GROUP_LABELS = {
     "all": "Human3.6M positions, every window",
     **{metric: metric.upper() for metric in ("apd", "ade", "fde", "mmade", "mmfde")},
 }
-BLOCK = re.compile(r"(<!-- claims:(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /claims:(?P=dir) -->)", re.S)
+#: a generated block of the README: its kind (claims: `readme_block`; capacity:
+#: `stochmotion.reports.capacity.readme_block`) and the folder it is made from
+BLOCK = re.compile(
+    r"(<!-- (?P<kind>claims|capacity):(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /(?P=kind):(?P=dir) -->)", re.S
+)
 
 
 def readme_cell(row: dict) -> str:
@@ -318,13 +323,18 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
 
 
 def update_readme(readme: Path, root: Path) -> list[str]:
-    """Rewrite every claims block of `readme` from its directory's claims.csv; the directories done."""
+    """Rewrite every generated block of `readme`: a claims block from its directory's claims.csv,
+    a capacity block from its capacity.json; the directories done."""
+    from stochmotion.reports import capacity  # which reads `welch` from here
+
     text = readme.read_text()
     done: list[str] = []
+    renderers = {"claims": readme_block, "capacity": capacity.readme_block}
 
     def replace(match: re.Match) -> str:
         done.append(match["dir"])
-        return match.group(1) + readme_block(root / match["dir"], Path(match["dir"])) + match.group(4)
+        block = renderers[match["kind"]](root / match["dir"], Path(match["dir"]))
+        return match.group(1) + block + match.group(5)
 
     write_text_atomically(readme, BLOCK.sub(replace, text))
     return done
@@ -335,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tables", help="a folder of table*.csv (python -m stochmotion.reports --out)")
     parser.add_argument("--out", help="where claims.md and claims.csv go (default: --tables)")
     parser.add_argument("--claims", help=f"the claims (default: {CLAIMS_FILE} of the checkout)")
-    parser.add_argument("--readme", help="rewrite this README's claims blocks from their folders' claims.csv")
+    parser.add_argument("--readme", help="rewrite this README's claims and capacity blocks from their folders' files")
     args = parser.parse_args(argv)
     if not args.tables and not args.readme:
         parser.error("nothing to do: give --tables, --readme or both")
@@ -352,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.readme:
         readme = Path(args.readme)
         done = update_readme(readme, readme.parent)
-        print(f"{readme}: claims blocks of {', '.join(done) or 'no folder'} rewritten")
+        print(f"{readme}: generated blocks of {', '.join(done) or 'no folder'} rewritten")
     return 0
 
 
