@@ -56,6 +56,8 @@ CURVES: tuple[tuple[str, str, str, bool], ...] = (
     ("latent_diversity_mean", "curves", "latent diversity of h_z", False),
 )
 STYLES = ("-", "--", ":", "-.")
+#: the final values the README's block shows (capacity.md has every one of FINAL)
+README_FINAL = ("kl_test", "diversity", "latent_diversity")
 
 
 @dataclass(frozen=True)
@@ -207,17 +209,18 @@ def short_verdict(c: dict) -> str:
 
 def readme_block(directory: Path, link_dir: Path | None = None) -> str:
     """The README's lines for the capacity point of `directory` (its capacity.json): a method a row,
-    a final value a column, each width's cell and each wider width's comparison with the narrowest;
+    a final value of README_FINAL a column, each width's cell and each wider width's comparison with the narrowest;
     links to `link_dir` (the directory as the README names it; default `directory`)."""
     path = directory / "capacity.json"
     if not path.is_file():
         return f"No capacity point yet: `{path}` does not exist (`make capacity`).\n"
     summary = json.loads(path.read_text())
-    lines = ["| method | " + " | ".join(label for _, label, _ in FINAL) + " |", "|---" * (len(FINAL) + 1) + "|"]
+    labels = {key: label for key, label, _ in FINAL}
+    lines = ["| method | " + " | ".join(labels[k] for k in README_FINAL) + " |", "|---" * (len(README_FINAL) + 1) + "|"]
     for method, widths in summary["by"].items():
         narrowest = min(widths, key=int)
         cells = []
-        for key, _, _ in FINAL:
+        for key in README_FINAL:
             parts = [f"{narrowest}: {cell(widths[narrowest][key])}"]
             for width in sorted(widths, key=int)[1:]:
                 against = summary["against"][method][key][width]
@@ -226,8 +229,8 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
         lines.append(f"| {methods.label(method)} | " + " | ".join(cells) + " |")
     target = (link_dir or directory) / "capacity.md"
     note = (
-        "Cells: hidden units: mean ± std (seeds) at each run's evaluated checkpoint; a wider width against "
-        f"the narrowest. Every number, with the curves over training: [{target}]({target})."
+        "Cells: units: mean ± std (seeds) at the evaluated checkpoints, a wider width against the narrowest. "
+        f"Tr KL and the curves over training: [{target}]({target})."
     )
     return "\n".join(lines) + "\n\n" + note + "\n"
 
