@@ -109,7 +109,7 @@ def test_the_readme_s_capacity_block_is_written_from_capacity_json(widths, tmp_p
         and text.endswith("<!-- /capacity:reports/capacity -->\nrest\n")
     )
     yan = next(line for line in text.splitlines() if line.startswith("| Yan et al."))
-    assert "128: 6 ± 0.2 (3); 256: 0.5 (1), outside the 128-unit range, no interval" in yan  # test KL
+    assert "128: 6 ± 0.2 (3); 256: 0.5 (1), outside the 128-unit range |" in yan  # test KL
     mixmatch = next(line for line in text.splitlines() if line.startswith("| Mix-and-Match"))
     summary = json.loads((out / "capacity.json").read_text())
     low, high = summary["against"]["mixmatch"]["kl_test"]["256"]["interval"]

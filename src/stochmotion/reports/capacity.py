@@ -56,8 +56,9 @@ CURVES: tuple[tuple[str, str, str, bool], ...] = (
     ("latent_diversity_mean", "curves", "latent diversity of h_z", False),
 )
 STYLES = ("-", "--", ":", "-.")
-#: the final values the README's block shows (capacity.md has every one of FINAL)
-README_FINAL = ("kl_test", "diversity", "latent_diversity")
+#: the final values the README's block shows (capacity.md has every one of FINAL; latent diversity's
+#: values do not compare across widths: h_z has one dimension per unit)
+README_FINAL = ("kl_test", "diversity")
 
 
 @dataclass(frozen=True)
@@ -179,6 +180,9 @@ def markdown(summary: dict, command: str, records: Sequence[Path], out: Path) ->
         "narrowest width: the difference of the means with its 95 % Welch interval where both widths",
         "have two seeds or more; otherwise only whether the wider runs' mean lies outside the range",
         "of the narrower seeds, which decides nothing. The curves over training: [capacity.png](capacity.png).",
+        "Latent diversity is a distance between h_z vectors of as many dimensions as hidden units: across",
+        "widths compare its course over training, not its values (at initialisation a distance between",
+        "random vectors grows with the square root of their dimension).",
         f"How the runs were made (commands, commit, machine): {made}.",
         "",
         "| method | hidden units | " + " | ".join(label for _, label, _ in FINAL) + " | runs |",
@@ -204,7 +208,7 @@ def short_verdict(c: dict) -> str:
         return f"{c['verdict']} [{c['interval'][0]:.3g}, {c['interval'][1]:.3g}]"
     if c["verdict"] == "no values":
         return "no values"
-    return f"{c['verdict'].split()[0]} the {c['against']}-unit range, no interval"
+    return f"{c['verdict'].split()[0]} the {c['against']}-unit range"
 
 
 def readme_block(directory: Path, link_dir: Path | None = None) -> str:
@@ -229,8 +233,9 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
         lines.append(f"| {methods.label(method)} | " + " | ".join(cells) + " |")
     target = (link_dir or directory) / "capacity.md"
     note = (
-        "Cells: units: mean ± std (seeds) at the evaluated checkpoints, a wider width against the narrowest. "
-        f"Tr KL and the curves over training: [{target}]({target})."
+        "Cells: units: mean ± std (seeds) at the evaluated checkpoints; a wider width against the narrowest, "
+        "with a Welch interval where both have 2 seeds, otherwise none and no verdict. Tr KL, latent diversity "
+        f"and the curves over training: [{target}]({target})."
     )
     return "\n".join(lines) + "\n\n" + note + "\n"
 
