@@ -97,7 +97,7 @@ tables: $(STAMP)
 capacity: $(STAMP)
 	$(PY) -m stochmotion.reports.capacity --runs $(CAPACITY_RUNS) --out $(OUT)/cpu_long/capacity
 
-# make docs: the README's verdict blocks and the documents whose numbers come from generated files
+# make docs: the README's verdict and capacity blocks and the documents whose numbers come from generated files
 # (docs/templates/ -> docs/performance.md, docs/evaluators.md, reports/*/FINDINGS.md, reports/position_protocol/DATA.md), from what reports/ holds now;
 # run it after a reproduction or a benchmark. tests/test_fill.py and tests/test_docs.py check it.
 docs: $(STAMP)

@@ -213,8 +213,9 @@ def short_verdict(c: dict) -> str:
 
 def readme_block(directory: Path, link_dir: Path | None = None) -> str:
     """The README's lines for the capacity point of `directory` (its capacity.json): a method a row,
-    a final value of README_FINAL a column, each width's cell and each wider width's comparison with the narrowest;
-    links to `link_dir` (the directory as the README names it; default `directory`)."""
+    a final value of README_FINAL a column, each width's cell and each wider width's comparison
+    with the narrowest; links to `link_dir` (the directory as the README names it; default
+    `directory`)."""
     path = directory / "capacity.json"
     if not path.is_file():
         return f"No capacity point yet: `{path}` does not exist (`make capacity`).\n"
@@ -234,7 +235,7 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
     target = (link_dir or directory) / "capacity.md"
     note = (
         "Cells: units: mean ± std (seeds) at the evaluated checkpoints; a wider width against the narrowest, "
-        "with a Welch interval where both have 2 seeds, otherwise none and no verdict. Tr KL, latent diversity "
+        "with a Welch interval where both have 2 seeds or more, otherwise none and no verdict. Tr KL, latent diversity "
         f"and the curves over training: [{target}]({target})."
     )
     return "\n".join(lines) + "\n\n" + note + "\n"
