@@ -123,6 +123,7 @@ def compare(wide: list[float], base: list[float]) -> dict:
     where = "outside" if outside else "within"
     return {
         "difference": mean - statistics.fmean(base),
+        "range": where,
         "verdict": f"{where} the narrower seeds' range [{min(base):.3g}, {max(base):.3g}] "
         f"({len(wide)} and {len(base)} seeds: no interval)",
     }
@@ -206,9 +207,9 @@ def short_verdict(c: dict) -> str:
     """A comparison in a few words, for the README (its range and seeds are in the cells)."""
     if "interval" in c:
         return f"{c['verdict']} [{c['interval'][0]:.3g}, {c['interval'][1]:.3g}]"
-    if c["verdict"] == "no values":
-        return "no values"
-    return f"{c['verdict'].split()[0]} the {c['against']}-unit range"
+    if "range" not in c:
+        return c["verdict"]  # no values
+    return f"{c['range']} the {c['against']}-unit range"
 
 
 def readme_block(directory: Path, link_dir: Path | None = None) -> str:
