@@ -8,24 +8,12 @@ from pathlib import Path
 
 import pytest
 from report_runs import fake_run
-from scipy import stats
 
 from stochmotion.reports import claims
 from stochmotion.reports.cli import main
+from stochmotion.reports.intervals import welch
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_the_welch_interval_matches_welch_s_test():
-    a, b = [3.1, 3.6, 3.3, 3.9], [2.2, 2.9, 2.4]
-    difference, low, high = claims.welch(a, b)
-    assert difference == pytest.approx(sum(a) / 4 - sum(b) / 3)
-    test = stats.ttest_ind(a, b, equal_var=False)
-    # The interval excludes 0 exactly when Welch's two-sided test rejects at 5 %.
-    assert (low > 0) == (test.pvalue < 0.05)
-    # At the interval's edge the t statistic is the 97.5 % quantile: shift b by the lower bound.
-    edge = stats.ttest_ind(a, [x + low for x in b], equal_var=False)
-    assert edge.pvalue == pytest.approx(0.05, rel=1e-6)
 
 
 CLAIM = claims.Claim("c", "A beats B", "table1", "diversity", ("h36m",), "mixmatch", "yan", True, "3.5 vs 0.3")
@@ -58,7 +46,7 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
         rows = {(r["id"], r["group"]): r for r in csv.DictReader(stream)}
     diversity = rows[("diversity_over_yan", "h36m")]
     assert diversity["verdict"] == "supported" and float(diversity["difference"]) == pytest.approx(1.9)
-    difference, low, high = claims.welch([3.0, 3.1, 3.2], [1.0, 1.2, 1.4])
+    difference, low, high = welch([3.0, 3.1, 3.2], [1.0, 1.2, 1.4])
     assert float(diversity["low"]) == pytest.approx(low) and float(diversity["high"]) == pytest.approx(high)
     assert rows[("diversity_over_yan", "cmu")]["verdict"] == "inconclusive (1 and 0 seeds)"
     # Tables 2-3: each seed's mean over the claim's actions; Yan has no Euler error here.

@@ -37,9 +37,9 @@ from omegaconf import OmegaConf
 from stochmotion import methods
 from stochmotion.files import shown
 from stochmotion.reports.cells import lookup
-from stochmotion.reports.claims import welch
 from stochmotion.reports.discovery import collect
 from stochmotion.reports.figures import save
+from stochmotion.reports.intervals import welch
 from stochmotion.training.rundir import LOG_FILE
 
 # (key, label, where eval/metrics.json holds it: `cells.lookup`'s path)

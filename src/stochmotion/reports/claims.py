@@ -25,11 +25,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import re
-import statistics
 import sys
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,10 +35,11 @@ from omegaconf import OmegaConf
 from stochmotion import methods
 from stochmotion.files import shown, write_text_atomically
 from stochmotion.project import project_root
+from stochmotion.reports import capacity
+from stochmotion.reports.intervals import welch
 from stochmotion.reports.tables import DATASET_LABELS
 
 CLAIMS_FILE = Path("reports") / "claims.yaml"
-LEVEL = 0.95
 NOT_RUN = "not run"  # neither method has a run in that group and setting
 FIELDS = ("id", "setting", "group", "text", "better", "worse", "column", "table", "n_better", "n_worse")
 
@@ -89,37 +87,6 @@ def read_claims(path: Path) -> list[Claim]:
         fields = {key: entry[key] for key in (*needed, "paper") if key in entry}
         claims.append(Claim(**{**fields, "column": str(entry["column"]), "groups": tuple(map(str, entry["groups"]))}))
     return claims
-
-
-def mean_interval(values: Sequence[float], level: float = LEVEL) -> tuple[float, float] | None:
-    """The Student-t interval (n - 1 degrees of freedom) of the mean of `values`; None for n < 2.
-
-    `welch` is the two-sample interval of a difference; this is its one-sample form.
-    """
-    if len(values) < 2:
-        return None
-    from scipy import stats
-
-    mean, n = statistics.fmean(values), len(values)
-    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * statistics.stdev(values) / math.sqrt(n)
-    return mean - half, mean + half
-
-
-def welch(a: list[float], b: list[float], level: float = LEVEL) -> tuple[float, float, float]:
-    """(mean(a) - mean(b), low, high): the Welch interval of the difference of two means."""
-    from scipy import stats
-
-    na, nb = len(a), len(b)
-    mean_a, mean_b = sum(a) / na, sum(b) / nb
-    var_a = sum((x - mean_a) ** 2 for x in a) / (na - 1)
-    var_b = sum((x - mean_b) ** 2 for x in b) / (nb - 1)
-    se2 = var_a / na + var_b / nb
-    difference = mean_a - mean_b
-    if se2 == 0:
-        return difference, difference, difference
-    df = se2**2 / ((var_a / na) ** 2 / (na - 1) + (var_b / nb) ** 2 / (nb - 1))
-    half = float(stats.t.ppf(0.5 + level / 2, df)) * math.sqrt(se2)
-    return difference, difference - half, difference + half
 
 
 def seed_values(row: dict, key: str) -> dict[str, float]:
@@ -325,8 +292,6 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
 def update_readme(readme: Path, root: Path) -> list[str]:
     """Rewrite every generated block of `readme`: a claims block from its directory's claims.csv,
     a capacity block from its capacity.json; the directories done."""
-    from stochmotion.reports import capacity  # which reads `welch` from here
-
     text = readme.read_text()
     done: list[str] = []
     renderers = {"claims": readme_block, "capacity": capacity.readme_block}

@@ -30,11 +30,11 @@ from stochmotion.reports.claims import (
     Claim,
     Verdict,
     judge,
-    mean_interval,
     number,
     summary,
     write_claims_csv,
 )
+from stochmotion.reports.intervals import mean_interval
 
 SETTING = "position_protocol"
 GROUP = "all"  # every test window, as HumanMAC and BeLFusion score them

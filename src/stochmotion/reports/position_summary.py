@@ -24,7 +24,8 @@ from pathlib import Path
 from stochmotion.data.root_rotation import short_representation
 from stochmotion.files import write_text_atomically
 from stochmotion.reports.cells import Cell
-from stochmotion.reports.claims import Verdict, mean_interval
+from stochmotion.reports.claims import Verdict
+from stochmotion.reports.intervals import mean_interval
 
 SUMMARY_JSON = "position_summary.json"
 

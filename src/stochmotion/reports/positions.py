@@ -6,7 +6,7 @@
 The records are those of `python -m stochmotion.evaluation.positions`, one `position_protocol.json`
 per run and per baseline in the reproduction's archive (`stochmotion.reports.position_records`).
 `our_rows` gives one row per (method, representation): each metric's mean over the training
-seeds, with n and, where n >= 2, the 95 % Student-t interval over seeds (`claims.mean_interval`).
+seeds, with n and, where n >= 2, the 95 % Student-t interval over seeds (`intervals.mean_interval`).
 `published_rows` gives one row per published method of the `positions` table of
 reports/literature.csv, each number as printed with its status. `write_outputs` writes table.md,
 table.csv, table.tex and fig_apd_ade.png into the out folder, each naming the command that made
@@ -38,8 +38,8 @@ from stochmotion.data.position_facts import COMPLETE_RELEASE_WINDOWS
 from stochmotion.files import shown, write_text_atomically
 from stochmotion.project import default_literature
 from stochmotion.reports.cells import Cell, Row
-from stochmotion.reports.claims import LEVEL, mean_interval
 from stochmotion.reports.figures import save, wrap
+from stochmotion.reports.intervals import LEVEL, mean_interval
 from stochmotion.reports.labels import place_labels
 from stochmotion.reports.literature import read_literature
 from stochmotion.reports.position_claims import SAME_AS, position_verdicts, write_position_claims
