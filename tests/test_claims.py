@@ -62,16 +62,49 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     assert claims.main(["--readme", str(readme)]) == 0
     text = readme.read_text()
     assert "old text" not in text and text.startswith("intro\n<!-- claims:out -->\n") and text.endswith("rest\n")
-    header = next(line for line in text.splitlines() if line.startswith("| claim |"))
-    assert header.split(" | ")[2:] == ["Human3.6M", "CMU Mocap |"]
+    header = next(line for line in text.splitlines() if line.startswith("| claim"))
+    assert header.split(" | ") == ["| claim (cpu_small)", "Human3.6M", "CMU Mocap |"]  # one setting
     row = next(line for line in text.splitlines() if "more diverse than Yan" in line)
-    human36m, cmu = row.strip("| ").split(" | ")[2:]
+    human36m, cmu = row.strip("| ").split(" | ")[1:]
     assert human36m == f"**supported**: 1.9 [{low:.3g}, {high:.3g}], 3 and 3 seeds"
-    assert cmu == "**inconclusive (1 and 0 seeds)**: one of the two has no run"
+    assert cmu == "**inconclusive (1 and 0 seeds)**"  # one of the two has no run: no difference
     euler = next(line for line in text.splitlines() if "Euler error at 80 ms is lower than Yan" in line)
-    assert "**supported**" in euler.split(" | ")[2]  # Tables 2-3 are Human3.6M's
+    assert "**supported**" in euler.split(" | ")[1]  # Tables 2-3 are Human3.6M's
     assert "paper:" not in text  # the paper's numbers are in claims.md
     assert claims.main(["--readme", str(readme)]) == 0 and readme.read_text() == text  # regenerated, the same
+
+
+def test_a_readme_block_sets_several_folders_side_by_side(tmp_path):
+    runs = {"small": tmp_path / "small", "long": tmp_path / "long"}
+    for seed in range(2):
+        fake_run(runs["small"], f"mm{seed}", "mixmatch", "h36m", seed, diversity=3.0 + 0.1 * seed)
+        fake_run(runs["small"], f"yan{seed}", "yan", "h36m", seed, diversity=1.0 + 0.2 * seed)
+        fake_run(runs["small"], f"mmc{seed}", "mixmatch", "cmu", seed, diversity=2.0 + 0.1 * seed)
+        fake_run(runs["long"], f"mm{seed}", "mixmatch", "h36m", seed, "cpu_long", diversity=1.0 + 0.1 * seed)
+        fake_run(runs["long"], f"yan{seed}", "yan", "h36m", seed, "cpu_long", diversity=2.0 + 0.05 * seed)
+    for name, folder in runs.items():
+        assert main(["--runs", str(folder), "--out", str(tmp_path / "reports" / name), "--no-figures"]) == 0
+    readme = tmp_path / "README.md"
+    marker = "reports/small,reports/long,reports/absent"
+    readme.write_text(f"<!-- claims:{marker} -->\n<!-- /claims:{marker} -->\n")
+    assert claims.update_readme(readme, tmp_path) == [marker]
+    lines = readme.read_text().splitlines()
+    # cpu_long has no CMU run: its CMU column is left out; so is every claim without a run anywhere.
+    assert lines[1] == "| claim | Human3.6M, cpu_small | CMU Mocap, cpu_small | Human3.6M, cpu_long |"
+    diverse = next(line for line in lines if "more diverse than Yan" in line).strip("| ").split(" | ")
+    small, _, _ = welch([3.0, 3.1], [1.0, 1.2])
+    assert diverse[1].startswith(f"**supported**: {small:.3g} [") and diverse[2] == "**inconclusive (2 and 0 seeds)**"
+    long, low, high = welch([1.0, 1.1], [2.0, 2.05])  # Yan more diverse at cpu_long
+    assert diverse[3] == f"**contradicted**: {long:.3g} [{low:.3g}, {high:.3g}], 2 and 2 seeds"
+    assert any("than Walker" in line for line in lines)  # Mix-and-Match has runs: a row, without a difference
+    assert "No verdicts yet for reports/absent" in lines[-2]
+    assert "[reports/small/claims.md](reports/small/claims.md), [reports/long/claims.md]" in lines[-2]
+    # A claim neither of whose methods has a run in any folder has no row.
+    for seed in range(2):
+        fake_run(tmp_path / "yan_only", f"yan{seed}", "yan", "h36m", seed, diversity=1.0 + 0.2 * seed)
+    assert main(["--runs", str(tmp_path / "yan_only"), "--out", str(tmp_path / "yan"), "--no-figures"]) == 0
+    block = claims.readme_block(tmp_path / "yan", Path("yan"))
+    assert "than Yan et al. | **inconclusive (0 and 2 seeds)**" in block and "than Barsoum" not in block
 
 
 def test_the_claims_file_names_columns_and_methods_the_tables_have():

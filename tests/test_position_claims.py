@@ -91,9 +91,9 @@ def test_the_claims_file_feeds_the_readme_block(verdicts, tmp_path):
     block = claims.readme_block(tmp_path, Path("reports/position_protocol"))
     assert (
         block.splitlines()[0]
-        == "| claim | setting | Human3.6M positions, every window | APD | ADE | FDE | MMADE | MMFDE |"
+        == "| claim (position_protocol) | Human3.6M positions, every window | APD | ADE | FDE | MMADE | MMFDE |"
     )
     mine = "Yan et al. (ours) against MT-VAE, as DLow published it"
     yan = next(line for line in block.splitlines() if mine in line).split(" | ")
-    assert yan[2] == "" and yan[3].startswith("**above**") and yan[3].endswith(", 3 seeds")  # APD
+    assert yan[1] == "" and yan[2].startswith("**above**") and yan[2].endswith(", 3 seeds")  # APD
     assert "**inconclusive (3 and 1 seeds)**" in block and "reports/position_protocol/claims.md" in block

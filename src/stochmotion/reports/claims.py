@@ -16,7 +16,8 @@ otherwise "inconclusive (n seeds)"; with fewer than 2 seeds of either method, "i
 
 `OUT/claims.md` and `OUT/claims.csv` hold every verdict with its numbers. `--readme` rewrites the
 README's blocks between `<!-- claims:<dir> -->` and `<!-- /claims:<dir> -->` from
-`<dir>/claims.csv`, so that the README's verdicts cannot drift from the tables (`make tables`
+`<dir>/claims.csv` (`<dir>` may name several folders, comma-separated: one table, a column for
+each setting's dataset), so that the README's verdicts cannot drift from the tables (`make tables`
 runs both); and its `<!-- capacity:<dir> -->` blocks from `<dir>/capacity.json`
 (`stochmotion.reports.capacity`).
 """
@@ -27,6 +28,7 @@ import argparse
 import csv
 import re
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -237,7 +239,8 @@ GROUP_LABELS = {
     **{metric: metric.upper() for metric in ("apd", "ade", "fde", "mmade", "mmfde")},
 }
 #: a generated block of the README: its kind (claims: `readme_block`; capacity:
-#: `stochmotion.reports.capacity.readme_block`) and the folder it is made from
+#: `stochmotion.reports.capacity.readme_block`) and the folder it is made from (a claims block:
+#: one or more, comma-separated, set side by side in one table)
 BLOCK = re.compile(
     r"(<!-- (?P<kind>claims|capacity):(?P<dir>[^ ]+) -->\n)(?P<body>.*?)(<!-- /(?P=kind):(?P=dir) -->)", re.S
 )
@@ -247,7 +250,9 @@ def readme_cell(row: dict) -> str:
     """One claim in one group: its verdict, the difference with its interval, and the seeds."""
     if row["verdict"] == NOT_RUN:
         return NOT_RUN
-    numbers = number(float(row["difference"])) if row["difference"] else "one of the two has no run"
+    if not row["difference"]:  # one of the two has no run: its verdict names the seeds
+        return f"**{row['verdict']}**"
+    numbers = number(float(row["difference"]))
     if row["low"]:
         numbers += f" [{number(float(row['low']))}, {number(float(row['high']))}]"
     if "seed" in row["verdict"]:  # inconclusive (n and m seeds), within (n seeds): said already
@@ -259,33 +264,50 @@ def readme_cell(row: dict) -> str:
     return f"**{row['verdict']}**: {numbers}{seeds}"
 
 
-def readme_block(directory: Path, link_dir: Path | None = None) -> str:
-    """The README's lines for the claims of `directory`'s tables: a table of the verdicts, a claim a
-    row and a dataset a column, with the differences and intervals (the paper's numbers and both
-    methods' means are in claims.md), its links to `link_dir` (the directory as the README names it;
-    default `directory`)."""
-    path = directory / "claims.csv"
-    if not path.is_file():
-        return f"No verdicts yet: `{path}` does not exist (`make tables`).\n"
+def read_verdicts(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as stream:
-        rows = list(csv.DictReader(stream))
-    datasets = [d for d in GROUP_LABELS if any(r["group"] == d for r in rows)]
-    pooled = sorted({r["group"] for r in rows if r["group"] not in GROUP_LABELS})  # Tables 2-3: Human3.6M
-    claims: dict[tuple[str, str], dict[str, str]] = {}
+        return list(csv.DictReader(stream))
+
+
+def readme_block(directories: Path | Sequence[Path], link_dirs: Path | Sequence[Path] | None = None) -> str:
+    """The README's lines for the claims of one or more folders' tables (their claims.csv): a table
+    of the verdicts, a claim a row and a setting's dataset (or column group) a column, with the
+    differences and intervals (the paper's numbers and both methods' means are in claims.md), its
+    links to `link_dirs` (the folders as the README names them; default `directories`). A column
+    where no claim has a run is left out; so is a claim with no run in any column."""
+    directories = [directories] if isinstance(directories, Path) else list(directories)
+    links = directories if link_dirs is None else [link_dirs] if isinstance(link_dirs, Path) else list(link_dirs)
+    rows, notes, targets = [], [], []
+    for directory, link in zip(directories, links):
+        path = directory / "claims.csv"
+        if not path.is_file():
+            notes.append(f"No verdicts yet for {link}: `{path}` does not exist (`make tables`).")
+            continue
+        rows += read_verdicts(path)
+        targets.append(link / "claims.md")
+    if not rows:
+        return " ".join(notes) + "\n"
+    settings = list(dict.fromkeys(r["setting"] for r in rows))
+    column_of = {r["group"]: (r["group"] if r["group"] in GROUP_LABELS else "h36m") for r in rows}
+    pooled = sorted({g for g in column_of if g not in GROUP_LABELS})  # Tables 2-3: Human3.6M
+    claims: dict[str, dict] = {}
     for row in rows:
-        column = row["group"] if row["group"] in GROUP_LABELS else "h36m"
-        claims.setdefault((row["id"], row["setting"]), {"text": row["text"], "setting": row["setting"]})
-        claims[(row["id"], row["setting"])][column] = readme_cell(row)
-    lines = [
-        "| claim | setting | " + " | ".join(GROUP_LABELS[d] for d in datasets) + " |",
-        "|---" * (len(datasets) + 2) + "|",
-    ]
+        claim = claims.setdefault(row["id"], {"text": row["text"], "cells": {}})
+        claim["cells"][(row["setting"], column_of[row["group"]])] = row
+    run = {key for c in claims.values() for key, row in c["cells"].items() if row["verdict"] != NOT_RUN}
+    columns = [(s, g) for s in settings for g in GROUP_LABELS if (s, g) in run]
+    if len(settings) == 1:
+        lines = [f"| claim ({settings[0]}) | " + " | ".join(GROUP_LABELS[g] for _, g in columns) + " |"]
+    else:
+        lines = ["| claim | " + " | ".join(f"{GROUP_LABELS[g]}, {s}" for s, g in columns) + " |"]
+    lines.append("|---" * (len(columns) + 1) + "|")
     for claim in claims.values():
-        cells = " | ".join(claim.get(d, "") for d in datasets)
-        lines.append(f"| {claim['text']} | {claim['setting']} | {cells} |")
-    notes = [f"The Euler claims (Tables 2-3, Human3.6M) are judged on the {group}." for group in pooled]
-    target = (link_dir or directory) / "claims.md"
-    notes.append(f"Every number, with both methods' means and the paper's: [{target}]({target}).")
+        cells = [claim["cells"].get(column) for column in columns]
+        if any(cell and cell["verdict"] != NOT_RUN for cell in cells):
+            lines.append(f"| {claim['text']} | " + " | ".join(readme_cell(c) if c else "" for c in cells) + " |")
+    notes += [f"The Euler claims (Tables 2-3, Human3.6M) are judged on the {group}." for group in pooled]
+    shown_targets = ", ".join(f"[{t}]({t})" for t in targets)
+    notes.append(f"Every number, with both methods' means and the paper's: {shown_targets}.")
     return "\n".join(lines) + "\n\n" + " ".join(notes) + "\n"
 
 
@@ -294,11 +316,14 @@ def update_readme(readme: Path, root: Path) -> list[str]:
     a capacity block from its capacity.json; the directories done."""
     text = readme.read_text()
     done: list[str] = []
-    renderers = {"claims": readme_block, "capacity": capacity.readme_block}
 
     def replace(match: re.Match) -> str:
         done.append(match["dir"])
-        block = renderers[match["kind"]](root / match["dir"], Path(match["dir"]))
+        if match["kind"] == "claims":  # one folder or several, comma-separated, in one table
+            folders = [Path(folder) for folder in match["dir"].split(",")]
+            block = readme_block([root / folder for folder in folders], folders)
+        else:
+            block = capacity.readme_block(root / match["dir"], Path(match["dir"]))
         return match.group(1) + block + match.group(5)
 
     write_text_atomically(readme, BLOCK.sub(replace, text))
