@@ -47,6 +47,7 @@ def runs(tmp_path) -> Path:
     for method, seeds in WALKING.items():
         for seed, (e80, e160) in enumerate(seeds):
             values: dict = {"diversity": 1.0 + seed, "ade": 0.4 + 0.1 * seed, "fde": 0.6, "mmade": 0.5, "mmfde": 0.7}
+            values |= {"kl_test": 4.0 - seed if method == "yan" else 5.0, "kl_train": 3.0 + seed}
             if method == "mixmatch":
                 values |= {"diversity_z_only": 0.8 + seed, "diversity_index_only": 0.5}
             euler = {"walking": {"80": e80, "160": e160}, "posing": {"80": e80 + 1, "160": e160}}
@@ -54,17 +55,22 @@ def runs(tmp_path) -> Path:
             write_log(run, {99: 5.0 + seed, 249: 3.0, 499: 2.0 + seed, 999: 1.0 - 0.5 * seed})
             write_curves(run, {0: 0.0, 500: 1.0, 1000: 2.0 + seed})
     fake_run(root, "yan_failed", "yan", "h36m", 2, state="failed")  # not a seed of any cell
+    fake_run(root, "walker0", "walker", "h36m", 0, kl_test=None, kl_train=None)  # per-step KL: not comparable
     return root
 
 
 def test_a_summary_holds_the_runs_own_numbers(runs):
     summary = summarise(collect(runs), ["cpu_small"])["settings"]["cpu_small"]["h36m"]
-    assert summary["seeds"] == {"yan": [0, 1], "mixmatch": [0, 1]}
+    assert summary["seeds"] == {"yan": [0, 1], "mixmatch": [0, 1], "walker": [0]}
     mm = summary["decomposition"]["mixmatch"]
     assert mm["diversity"] == {"mean": 1.5, "std": pytest.approx(stats.stdev([1.0, 2.0])), "n": 2}
     assert mm["diversity_z_only"]["mean"] == pytest.approx(1.3) and mm["diversity_index_only"]["n"] == 2
     assert "yan" in summary["decomposition"] and summary["decomposition"]["yan"]["diversity_z_only"]["n"] == 0
     assert summary["accuracy"]["yan"]["ade"]["mean"] == pytest.approx(0.45)
+    posterior = summary["posterior"]
+    assert posterior["yan"]["kl_test"] == {"mean": 3.5, "std": pytest.approx(stats.stdev([4.0, 3.0])), "n": 2}
+    assert posterior["mixmatch"]["kl_train"]["mean"] == 3.5 and posterior["mixmatch"]["kl_test"]["std"] == 0.0
+    assert "walker" not in posterior  # its KL is null: no row, rather than a number that compares with none
 
     # Seed means, walking: Mix-and-Match (0.4, 0.6) against Yan (0.5, 0.5); posing: +1 at 80 ms.
     wins = summary["euler_wins"]
@@ -111,5 +117,8 @@ def test_a_committed_summary_agrees_with_its_table(folder):
                 cell = table[(setting, method)]
                 assert row["diversity"]["mean"] == float(cell[f"{dataset}/diversity"])  # the very table cell
                 assert row["diversity"]["n"] == int(cell[f"{dataset}/diversity/n"])
+                for key, stat in parts["posterior"].get(method, {}).items():
+                    if stat["n"]:
+                        assert stat["mean"] == float(cell[f"{dataset}/{key}"]), (method, key)
                 checked += 1
     assert checked
