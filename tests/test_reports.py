@@ -247,3 +247,17 @@ def test_git_keeps_the_reports_run_archives_that_runs_folders_elsewhere_are_not(
 
     assert not ignored(archived)
     assert ignored("runs/cpu_small/h36m/yan-seed0/metrics.json")  # live runs stay out
+
+
+def test_the_index_links_the_findings_and_the_reproduction_record_where_they_exist(tmp_path):
+    from stochmotion.reports.index import write_index
+
+    def links() -> set[str]:
+        text = write_index(tmp_path, [tmp_path / "runs"], [], [], ["cpu_small"], [], []).read_text()
+        return {name for name in ("FINDINGS.md", "REPRODUCTION.md") if f"[{name}]({name})" in text}
+
+    assert links() == set()
+    (tmp_path / "FINDINGS.md").write_text("# Findings\n")
+    assert links() == {"FINDINGS.md"}
+    (tmp_path / "REPRODUCTION.md").write_text("# How\n")
+    assert links() == {"FINDINGS.md", "REPRODUCTION.md"}
