@@ -261,3 +261,32 @@ def test_the_index_links_the_findings_and_the_reproduction_record_where_they_exi
     assert links() == {"FINDINGS.md"}
     (tmp_path / "REPRODUCTION.md").write_text("# How\n")
     assert links() == {"FINDINGS.md", "REPRODUCTION.md"}
+
+
+def test_a_setting_s_report_archives_its_own_runs_and_the_baselines_not_the_other_settings(tmp_path):
+    import dataclasses
+
+    from stochmotion import scales
+    from stochmotion.drivers.protocol_steps import steps_for
+    from stochmotion.reports.archive import main as archive_main
+
+    runs = tmp_path / "runs"
+    for setting in ("cpu_long_short_tf", "cpu_long_short_tf_h256"):  # they share RUNS, as the capacity point does
+        fake_run(runs / "h36m" / setting, "yan-seed0", "yan", "h36m", 0, setting)
+    (runs / "h36m" / "zero_velocity").mkdir(parents=True)
+    (runs / "h36m" / "zero_velocity" / "metrics.json").write_text(json.dumps(eval_metrics("zero_velocity", "h36m")))
+
+    def archived(folder: Path) -> set[str]:
+        return {p.relative_to(folder).parts[1] for p in folder.rglob("*.json")}
+
+    scale = dataclasses.replace(scales.load("cpu_long"), settings=("cpu_long_short_tf",))  # --settings
+    steps_for(scale).archive(runs, tmp_path / "one")
+    assert archived(tmp_path / "one") == {"cpu_long_short_tf", "zero_velocity"}
+    steps_for(scales.load("cpu_long")).archive(runs, tmp_path / "default")  # both of the scale's settings
+    assert archived(tmp_path / "default") == {"cpu_long_short_tf", "zero_velocity"}  # h256 is an extra setting
+    assert archive_main(["--runs", str(runs), "--out", str(tmp_path / "all")]) == 0
+    assert archived(tmp_path / "all") == {"cpu_long_short_tf", "cpu_long_short_tf_h256", "zero_velocity"}
+    assert (
+        archive_main(["--runs", str(runs), "--out", str(tmp_path / "h256"), "--setting", "cpu_long_short_tf_h256"]) == 0
+    )
+    assert archived(tmp_path / "h256") == {"cpu_long_short_tf_h256", "zero_velocity"}

@@ -52,7 +52,6 @@ class ProtocolSteps:
     datasets: tuple[str, ...]  # what `--dataset all` reproduces
     baseline_done: str  # the file below a baseline's folder that says it was evaluated
     evaluation_done: str  # the file below a run that says it was evaluated
-    archive: Callable[[Path, Path], object]  # (runs, OUT/runs): the evaluated runs' small files
     report_main: Callable[[list[str]], int]  # runs the report command's arguments in this process
     takes_extra_args = True  # whether --eval-arg and --report-arg reach its commands
 
@@ -71,12 +70,15 @@ class ProtocolSteps:
     def report_command(self, archived: Path, runs: Path, out: Path, report_args: Sequence[str]) -> list[str]:
         raise NotImplementedError
 
+    def archive(self, runs: Path, archived: Path) -> list[Path]:
+        """The evaluated runs' small files, from RUNS into OUT/runs."""
+        raise NotImplementedError
+
 
 class PaperSteps(ProtocolSteps):
     datasets = PAPER_DATASETS
     baseline_done = "metrics.json"
     evaluation_done = "eval/metrics.json"
-    archive = staticmethod(archive)
     report_main = staticmethod(reports_main)
 
     def baselines(self) -> tuple[str, ...]:
@@ -100,12 +102,16 @@ class PaperSteps(ProtocolSteps):
         # runs archived by earlier invocations, on other machines, stand beside today's
         return reports_command([archived, runs], out, report_args)
 
+    def archive(self, runs: Path, archived: Path) -> list[Path]:
+        # A scale with settings shares RUNS between them (and its extra settings): each report
+        # archives the runs of the settings it reports.
+        return archive(runs, archived, self.scale.settings or None)
+
 
 class PositionSteps(ProtocolSteps):
     datasets = (POSITIONS_DATASET,)
     baseline_done = POSITIONS_FILE
     evaluation_done = POSITIONS_FILE
-    archive = staticmethod(archive_positions)
     report_main = staticmethod(positions_main)
     takes_extra_args = False  # its commands have fixed options (K = 50 over every window)
 
@@ -120,6 +126,9 @@ class PositionSteps(ProtocolSteps):
 
     def report_command(self, archived: Path, runs: Path, out: Path, report_args: Sequence[str]) -> list[str]:
         return positions_reports_command(archived, out)
+
+    def archive(self, runs: Path, archived: Path) -> list[Path]:
+        return archive_positions(runs, archived)
 
 
 STEPS: dict[str, type[ProtocolSteps]] = {"paper": PaperSteps, "positions": PositionSteps}

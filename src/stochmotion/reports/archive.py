@@ -4,7 +4,8 @@
 
 A run directory holds checkpoints and samples (hundreds of MB, and samples.npz holds poses of the
 dataset) and does not outlive the machine it trained on; the tables need only its small files.
-For every finished, evaluated training run and every evaluated baseline below RUNS, this copies
+For every finished, evaluated training run (of the `--setting`s given, if any) and every evaluated
+baseline below RUNS, this copies
 into OUT, at the same relative path, the files that `stochmotion.reports.discovery` reads and
 that a reader may want to check: `config.yaml`, Hydra's `.hydra/hydra.yaml` and
 `.hydra/overrides.yaml` (the setting and the command), the training's `metrics.json`, its log
@@ -28,6 +29,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -86,14 +88,19 @@ def archive_result(result: Result, runs: Path, out: Path) -> list[Path]:
     return _copy(result.path, target, BASELINE_FILES if result.baseline else TRAINING_FILES)
 
 
-def archive(runs: Path, out: Path) -> list[Path]:
-    """Archive every evaluated result below `runs` into `out`; the files written."""
+def archive(runs: Path, out: Path, settings: Sequence[str] | None = None) -> list[Path]:
+    """Archive every evaluated result below `runs` into `out`; the files written. With `settings`,
+    only the training runs of those settings (experiments), and every baseline: a report of one
+    setting archives its own runs, not those of the others that share RUNS."""
     runs, out = runs.resolve(), out.resolve()
     out.mkdir(parents=True, exist_ok=True)  # an archive, if empty, that the tables can read
     written = []
     for result in collect(runs):
-        if result.status == "ok" and out not in result.path.parents and result.path != out:
-            written += archive_result(result, runs, out)
+        if result.status != "ok" or out in result.path.parents or result.path == out:
+            continue
+        if settings is not None and not result.baseline and result.setting not in settings:
+            continue
+        written += archive_result(result, runs, out)
     return written
 
 
@@ -116,13 +123,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m stochmotion.reports.archive", description=__doc__.splitlines()[0])
     parser.add_argument("--runs", required=True, help="the runs folder (a reproduction's or a sweep's)")
     parser.add_argument("--out", required=True, help="the archive, e.g. reports/cpu_small/runs")
+    parser.add_argument(
+        "--setting", action="append", help="archive only this setting's training runs and the baselines (repeatable)"
+    )
     args = parser.parse_args(argv)
     runs = Path(args.runs)
     if not runs.is_dir():
         print(f"error: runs folder {runs} does not exist", file=sys.stderr)
         return 1
     try:
-        written = archive(runs, Path(args.out))
+        written = archive(runs, Path(args.out), args.setting)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
