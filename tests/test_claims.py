@@ -4,6 +4,7 @@ values, and the README's blocks rewritten from them."""
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -56,6 +57,12 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     assert euler["verdict"] == "supported" and (euler["n_better"], euler["n_worse"]) == ("3", "3")
     assert float(euler["difference"]) == pytest.approx(0.394 - 0.21)
     assert "**supported**" in (out / "claims.md").read_text()
+    keyed = json.loads((out / "claims.json").read_text())["settings"]["cpu_small"]  # for the documents
+    entry = keyed["diversity_over_yan"]["h36m"]
+    assert entry["verdict"] == "supported" and entry["difference"] == pytest.approx(float(diversity["difference"]))
+    assert entry["mean_better"] == pytest.approx(3.1) and entry["mean_worse"] == pytest.approx(1.2)
+    assert (entry["n_better"], entry["low"]) == (3, pytest.approx(low))
+    assert keyed["euler_80_over_yan"]["actions"]["group"] == euler["group"]
 
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- claims:out -->\nold text\n<!-- /claims:out -->\nrest\n")
@@ -126,3 +133,19 @@ def test_a_claims_file_with_a_bad_entry_names_it(tmp_path):
     path.write_text("claims:\n  - id: x\n    text: y\n")
     with pytest.raises(ValueError, match=r"claims.yaml: claim 1 lacks \['better', 'column'"):
         claims.read_claims(path)
+
+
+COMMITTED = sorted(p.parent for p in (ROOT / "reports").glob("**/claims.json"))
+
+
+@pytest.mark.parametrize("folder", COMMITTED, ids=[str(p.relative_to(ROOT / "reports")) for p in COMMITTED])
+def test_a_committed_claims_json_holds_the_verdicts_of_its_claims_csv(folder):
+    keyed = json.loads((folder / "claims.json").read_text())["settings"]
+    with open(folder / "claims.csv", newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    assert rows and sum(len(groups) for claims in keyed.values() for groups in claims.values()) == len(rows)
+    for row in rows:
+        entry = keyed[row["setting"]][row["id"]][claims.group_key(row["group"])]
+        expected = (row["verdict"], row["group"], row["n_better"])
+        assert (entry["verdict"], entry["group"], str(entry["n_better"])) == expected
+        assert entry["difference"] == (float(row["difference"]) if row["difference"] else None)

@@ -14,7 +14,8 @@ Verdict: "supported" when the interval lies above 0, "contradicted" when it lies
 otherwise "inconclusive (n seeds)"; with fewer than 2 seeds of either method, "inconclusive"
 (no interval); "not run" where neither method has a run (left out of the README's blocks).
 
-`OUT/claims.md` and `OUT/claims.csv` hold every verdict with its numbers. `--readme` rewrites the
+`OUT/claims.md` and `OUT/claims.csv` hold every verdict with its numbers, `OUT/claims.json` the
+same keyed by setting, claim and group for the documents that quote them. `--readme` rewrites the
 README's blocks between `<!-- claims:<dir> -->` and `<!-- /claims:<dir> -->` from
 `<dir>/claims.csv` (`<dir>` may name several folders, comma-separated: one table, a column for
 each setting's dataset), so that the README's verdicts cannot drift from the tables (`make tables`
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import re
 import sys
 from collections.abc import Sequence
@@ -215,7 +217,7 @@ def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]
         lines.append("")
     md = out / "claims.md"
     write_text_atomically(md, "\n".join(lines))
-    return [md, write_claims_csv(verdicts, out / "claims.csv")]
+    return [md, write_claims_csv(verdicts, out / "claims.csv"), write_claims_json(verdicts, out / "claims.json")]
 
 
 def write_claims_csv(verdicts: list[Verdict], path: Path) -> Path:
@@ -229,6 +231,39 @@ def write_claims_csv(verdicts: list[Verdict], path: Path) -> Path:
                 [c.id, v.setting, v.group, c.text, c.better, c.worse, c.column, c.table, len(v.better)]
                 + [len(v.worse), v.difference, v.low, v.high, v.verdict, c.paper]
             )
+    return path
+
+
+def group_key(group: str) -> str:
+    """A verdict's group as claims.json keys it: a dataset as it is, Tables 2-3's mean over the
+    claim's actions as `actions` (its text, which names the actions, is the entry's `group`)."""
+    return group if group in DATASET_LABELS else "actions"
+
+
+def write_claims_json(verdicts: list[Verdict], path: Path) -> Path:
+    """claims.json: the verdicts keyed `settings.<setting>.<claim id>.<group_key>`, with both
+    methods' means and seed counts, for the documents that quote them (`stochmotion.reports.fill`)."""
+    settings: dict[str, dict[str, dict[str, dict]]] = {}
+    for v in verdicts:
+        means = {
+            side: sum(values) / len(values) if values else None
+            for side, values in (("better", v.better), ("worse", v.worse))
+        }
+        settings.setdefault(v.setting, {}).setdefault(v.claim.id, {})[group_key(v.group)] = {
+            "text": v.claim.text,
+            "group": v.group,
+            "better": v.claim.better,
+            "worse": v.claim.worse,
+            "mean_better": means["better"],
+            "mean_worse": means["worse"],
+            "n_better": len(v.better),
+            "n_worse": len(v.worse),
+            "difference": v.difference,
+            "low": v.low,
+            "high": v.high,
+            "verdict": v.verdict,
+        }
+    write_text_atomically(path, json.dumps({"settings": settings}, indent=1) + "\n")
     return path
 
 
