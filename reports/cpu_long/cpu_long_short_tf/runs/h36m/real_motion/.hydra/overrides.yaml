@@ -4,4 +4,3 @@
 - n_conditions=50
 - euler_k=50
 - quality_n=2000
-- overwrite=true

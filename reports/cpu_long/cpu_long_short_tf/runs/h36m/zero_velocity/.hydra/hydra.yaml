@@ -119,11 +119,10 @@ hydra:
     - n_conditions=50
     - euler_k=50
     - quality_n=2000
-    - overwrite=true
   job:
     name: evaluate
     chdir: false
-    override_dirname: baseline=zero_velocity,data=h36m,euler_k=50,k=50,n_conditions=50,overwrite=true,quality_n=2000
+    override_dirname: baseline=zero_velocity,data=h36m,euler_k=50,k=50,n_conditions=50,quality_n=2000
     id: ???
     num: ???
     config_name: evaluate
@@ -137,12 +136,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/runner5
+    cwd: /work/runner1
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/runner5/conf
+    - path: /work/runner1/conf
       schema: file
       provider: main
     - path: ''
