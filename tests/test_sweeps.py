@@ -192,6 +192,7 @@ def test_reproduction_resumes_skips_finished_steps_and_records_itself(release, t
     entries = read_log(tmp_path / "runs")
     second = [e for e in entries if e["invocation"] == entries[-1]["invocation"] and e.get("event") == "step"]
     assert [e["step"] for e in second] == ["report"]
+    assert {e["out"] for e in entries if e.get("event") == "start"} == {str((tmp_path / "out").resolve())}
     record = json.loads((tmp_path / "out" / "reproduction.json").read_text())
     assert len(record["invocations"]) == 2 and record["invocations"][0]["git"]["commit"]
     assert set(record["wall_s"]["per_method"]["h36m/none"]) == {"train", "evaluate"}
@@ -506,3 +507,33 @@ def test_an_invocation_is_dirty_only_where_code_was_changed(tmp_path):
     text = md_path.read_text()
     assert "`c1` (uncommitted files no run reads: launched_at, pp.log)" in text
     assert "`c1` with uncommitted changes to src/stochmotion/model.py (uncommitted files no run reads: x.log)" in text
+
+
+def test_a_record_holds_the_invocations_that_reported_into_its_folder_not_those_sharing_runs(tmp_path):
+    runs, checkout = tmp_path / "runs", tmp_path / "checkout"
+    runs.mkdir()
+    (checkout / "conf").mkdir(parents=True)
+    (checkout / "train.py").write_text("")
+    (checkout / "conf" / "train.yaml").write_text("")
+    driver = "python -m stochmotion.drivers.reproduce --scale cpu_long --settings"
+    starts = {
+        # logged with its out (today), by its command's --out (earlier logs), absolute or relative
+        "mine": {"out": "reports/cpu_long/cpu_long_short_tf", "command": f"{driver} cpu_long_short_tf"},
+        "mine_earlier": {"command": f"{driver} cpu_long_short_tf --out /elsewhere/reports/cpu_long/cpu_long_short_tf"},
+        "capacity": {"command": f"{driver} cpu_long_short_tf_h256 --out reports/cpu_long/cpu_long_short_tf_h256"},
+        "default": {"command": f"{driver} cpu_long_short_tf"},  # no --out: reports/cpu_long/cpu_long_short_tf
+        "other": {"command": f"{driver} cpu_long"},  # reports/cpu_long/cpu_long
+    }
+    lines = []
+    for i, (name, start) in enumerate(starts.items()):
+        lines.append({"invocation": name, "event": "start", "started": f"2026-01-0{i + 1}T00:00:00", **start})
+        command = ["python", "train.py", f"hydra.run.dir={runs / name}"]
+        lines.append({"invocation": name, **step_entry("train", "h36m", name, command, 0, 60.0, float(i))})
+    (runs / LOG_FILE).write_text("".join(json.dumps(e) + "\n" for e in lines))
+    out = checkout / "reports" / "cpu_long" / "cpu_long_short_tf"
+    record = json.loads(write_record(runs, out)[0].read_text())
+    assert [i["invocation"] for i in record["invocations"]] == ["mine", "mine_earlier", "default"]
+    assert [s["method"] for s in record["steps"]] == ["mine", "mine_earlier", "default"]
+    assert record["wall_s"]["total"] == 180.0
+    record = json.loads(write_record(runs, checkout / "reports" / "cpu_long" / "cpu_long")[0].read_text())
+    assert [i["invocation"] for i in record["invocations"]] == ["other"]

@@ -7,7 +7,9 @@ and per step (command, exit status, wall time), across all invocations; from it
 machine and the wall times per dataset, method and step (`git_state` and `machine`:
 `stochmotion.project`, which every other record reads them from too).
 
-The record is cumulative: the invocations and steps of an OUT/reproduction.json already there
+A record holds the invocations that reported into its OUT (their `out`, or the `--out` of their
+command): the settings of a scale share RUNS, and so its log, but each report is made by its
+own invocations. The record is cumulative: the invocations and steps of an OUT/reproduction.json already there
 that the log no longer holds (an earlier sitting's runs folder, another machine's) are kept
 beside the log's, so a report made in parts names every command that made it. Each training
 step gets its run's `iterations` (metrics.json's global_step, read from the run when the record
@@ -27,10 +29,47 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stochmotion.files import shown, shown_in, write_text_atomically
-from stochmotion.project import code_changes
+from stochmotion.project import checkout_of, code_changes
 
 LOG_FILE = "reproduction_log.jsonl"
 STEP_NAMES = ("baseline", "train", "resume", "evaluate", "curves")
+DRIVER = "stochmotion.drivers.reproduce"
+
+
+def default_out(scale: str, settings: Sequence[str] = ()) -> str:
+    """Where an invocation without --out reports: reports/SCALE, or reports/SCALE/A+B for --settings A,B."""
+    return f"reports/{scale}" + (f"/{'+'.join(settings)}" if settings else "")
+
+
+def invocation_out(start: dict) -> str | None:
+    """The OUT an invocation reported into: its logged `out`, else its command's `--out` (or the
+    default of its `--scale` and `--settings`); None for a command that is not the driver's."""
+    if start.get("out"):
+        return start["out"]
+    words = shlex.split(start.get("command") or "")
+    if DRIVER not in words:
+        return None
+    options: dict[str, str] = {}
+    for i, word in enumerate(words):
+        name, equals, value = word.partition("=")
+        if name in ("--out", "--scale", "--settings"):
+            options[name] = value if equals else (words[i + 1] if i + 1 < len(words) else "")
+    if "--out" in options:
+        return options["--out"]
+    settings = [s for s in options.get("--settings", "").split(",") if s]
+    return default_out(options.get("--scale", "cpu_small"), settings)
+
+
+def reports_into(start: dict, out: Path) -> bool:
+    """Whether the invocation reported into `out`: its OUT ends with the parts of `out` below the
+    checkout (`reports/...`), wherever the checkout was; unknown (not the driver's) counts as yes."""
+    target = invocation_out(start)
+    if target is None:
+        return True
+    checkout = checkout_of(out)
+    wanted = (out.absolute().relative_to(checkout) if checkout else out.absolute()).parts
+    return Path(target).parts[-len(wanted) :] == wanted
+
 
 # ------------------------------------------------------------------------------ log
 
@@ -190,7 +229,9 @@ def write_record(runs: Path, out: Path) -> tuple[Path, Path]:
     json_path, md_path = out / "reproduction.json", out / "REPRODUCTION.md"
     log = read_log(runs)
     logged = {e["invocation"] for e in log if "invocation" in e}
-    summary = summarise(earlier_entries(json_path, logged) + with_recorded_iterations(log, json_path))
+    entries = earlier_entries(json_path, logged) + with_recorded_iterations(log, json_path)
+    elsewhere = {e["invocation"] for e in entries if e.get("event") == "start" and not reports_into(e, out)}
+    summary = summarise([e for e in entries if e.get("invocation") not in elsewhere])
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomically(json_path, json.dumps(summary, indent=1) + "\n")
     minutes = lambda s: f"{s / 60:.1f}"  # noqa: E731

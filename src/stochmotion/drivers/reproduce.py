@@ -69,7 +69,7 @@ from stochmotion import methods as registry
 from stochmotion import scales
 from stochmotion.drivers.commands import curves_command, python, resume_command, train_command
 from stochmotion.drivers.protocol_steps import PAPER_DATASETS, PositionSteps, source_overrides, steps_for
-from stochmotion.drivers.record import LOG_FILE, step_entry, write_record
+from stochmotion.drivers.record import LOG_FILE, default_out, step_entry, write_record
 from stochmotion.drivers.steps import run, thread_env
 from stochmotion.evaluation.curves import checkpoint_step, read_curves
 from stochmotion.files import shown_relative_to
@@ -377,9 +377,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     runs = Path(args.runs or f"runs/{args.scale}").resolve()
-    out = Path(
-        args.out or f"reports/{args.scale}" + (f"/{'+'.join(scale.settings)}" if args.settings else "")
-    ).resolve()
+    out = Path(args.out or default_out(args.scale, scale.settings if args.settings else ())).resolve()
     report_args = tuple(args.report_arg) + (
         ("--setting", scale.settings[0]) if args.settings and len(scale.settings) == 1 else ()
     )
@@ -407,6 +405,7 @@ def main(argv: list[str] | None = None) -> int:
         git=git_state(),
         machine=machine(),
         scale=args.scale,
+        out=str(out.relative_to(checkout)) if (checkout := checkout_of(out)) else str(out),
     )
     reproducible = reproduction.protocol.datasets
     chosen = reproducible if args.dataset == "all" else (args.dataset,)
