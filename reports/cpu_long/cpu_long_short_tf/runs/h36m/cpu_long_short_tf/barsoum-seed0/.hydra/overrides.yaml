@@ -1,0 +1,5 @@
+- experiment=cpu_long_short_tf
+- data=h36m
+- conditioning=barsoum
+- seed=0
+- callbacks=[default,training_curves]
