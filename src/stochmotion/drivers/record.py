@@ -9,9 +9,9 @@ machine and the wall times per dataset, method and step (`git_state` and `machin
 
 A record holds the invocations that reported into its OUT (their `out`, or the `--out` of their
 command): the settings of a scale share RUNS, and so its log, but each report is made by its
-own invocations. The record is cumulative: the invocations and steps of an OUT/reproduction.json already there
-that the log no longer holds (an earlier sitting's runs folder, another machine's) are kept
-beside the log's, so a report made in parts names every command that made it. Each training
+own invocations. The record is cumulative: the invocations and steps of an OUT/reproduction.json
+already there that the log no longer holds (an earlier sitting's runs folder, another machine's)
+are kept beside the log's, so a report made in parts names every command that made it. Each training
 step gets its run's `iterations` (metrics.json's global_step, read from the run when the record
 is written, or kept from the earlier record where the run has moved since), and the record's
 `training_speed` gives, per run, iterations over the wall time of

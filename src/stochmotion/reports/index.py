@@ -34,7 +34,7 @@ def write_index(
     ]
     lines += [f"- [{p.name}]({p.name})" for p in written]
     if (out / "FINDINGS.md").is_file():
-        lines.append("- [FINDINGS.md](FINDINGS.md): what the numbers say, every number read from summary.json")
+        lines.append("- [FINDINGS.md](FINDINGS.md): what the numbers say, every number read from the generated files")
     if (out / "REPRODUCTION.md").is_file():
         lines.append(
             "- [REPRODUCTION.md](REPRODUCTION.md): how these files were made (commands, commit, machine, wall times)"
