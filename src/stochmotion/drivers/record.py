@@ -43,7 +43,7 @@ def default_out(scale: str, settings: Sequence[str] = ()) -> str:
 
 def invocation_out(start: dict) -> str | None:
     """The OUT an invocation reported into: its logged `out`, else its command's `--out` (or the
-    default of its `--scale` and `--settings`); None for a command that is not the driver's."""
+    default of its logged scale and its `--settings`); None for a command that is not the driver's."""
     if start.get("out"):
         return start["out"]
     words = shlex.split(start.get("command") or "")
@@ -57,7 +57,7 @@ def invocation_out(start: dict) -> str | None:
     if "--out" in options:
         return options["--out"]
     settings = [s for s in options.get("--settings", "").split(",") if s]
-    return default_out(options.get("--scale", "cpu_small"), settings)
+    return default_out(start.get("scale") or options.get("--scale", "cpu_small"), settings)
 
 
 def reports_into(start: dict, out: Path) -> bool:

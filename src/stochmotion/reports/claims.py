@@ -184,11 +184,15 @@ def interval(v: Verdict) -> str:
     return "no interval" if v.low is None else f"[{number(v.low)}, {number(v.high)}]"
 
 
+def mean(values: Sequence[float]) -> float | None:
+    """The mean of per-seed values; None where there are none."""
+    return sum(values) / len(values) if values else None
+
+
 def summary(values: list[float]) -> str:
     if not values:
         return "no run"
-    mean = sum(values) / len(values)
-    return f"{mean:.3g} (n = {len(values)})"
+    return f"{mean(values):.3g} (n = {len(values)})"
 
 
 def write_claims(verdicts: list[Verdict], out: Path, tables: Path) -> list[Path]:
@@ -235,9 +239,10 @@ def write_claims_csv(verdicts: list[Verdict], path: Path) -> Path:
 
 
 def group_key(group: str) -> str:
-    """A verdict's group as claims.json keys it: a dataset as it is, Tables 2-3's mean over the
-    claim's actions as `actions` (its text, which names the actions, is the entry's `group`)."""
-    return group if group in DATASET_LABELS else "actions"
+    """A verdict's group as claims.json keys it: a README column's (a dataset, a position metric) as
+    it is, Tables 2-3's mean over the claim's actions as `actions` (its text, which names the
+    actions, is the entry's `group`)."""
+    return group if group in GROUP_LABELS else "actions"
 
 
 def write_claims_json(verdicts: list[Verdict], path: Path) -> Path:
@@ -245,17 +250,13 @@ def write_claims_json(verdicts: list[Verdict], path: Path) -> Path:
     methods' means and seed counts, for the documents that quote them (`stochmotion.reports.fill`)."""
     settings: dict[str, dict[str, dict[str, dict]]] = {}
     for v in verdicts:
-        means = {
-            side: sum(values) / len(values) if values else None
-            for side, values in (("better", v.better), ("worse", v.worse))
-        }
         settings.setdefault(v.setting, {}).setdefault(v.claim.id, {})[group_key(v.group)] = {
             "text": v.claim.text,
             "group": v.group,
             "better": v.claim.better,
             "worse": v.claim.worse,
-            "mean_better": means["better"],
-            "mean_worse": means["worse"],
+            "mean_better": mean(v.better),
+            "mean_worse": mean(v.worse),
             "n_better": len(v.better),
             "n_worse": len(v.worse),
             "difference": v.difference,
