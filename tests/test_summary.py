@@ -16,7 +16,7 @@ import pytest
 from report_runs import fake_run
 
 from stochmotion.reports.discovery import collect
-from stochmotion.reports.summary import FRACTIONS, SUMMARY_JSON, SUMMARY_MD, summarise, write_summary
+from stochmotion.reports.summary import FRACTIONS, SUMMARY_JSON, SUMMARY_MD, summarise, to_markdown, write_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = sorted(p.parent for p in (ROOT / "reports").glob("**/summary.json"))
@@ -83,6 +83,23 @@ def test_a_summary_holds_the_runs_own_numbers(runs):
     # At 10 % (step 100): the KL logged at step 99; at 25 % (250): step 249's; at 100 %: step 999's.
     assert [s["mean"] for s in trace["kl"]] == pytest.approx([5.5, 3.0, 2.5, 2.5, 0.75])
     assert [s["mean"] for s in trace["diversity"]] == pytest.approx([0.0, 0.0, 1.0, 1.0, 2.5])
+
+
+def test_the_lowest_training_kl_is_the_trace_s_minimum_where_the_fractions_miss_it(tmp_path):
+    # A posterior that collapses while teacher forcing lasts and opens again after it: the
+    # fractions (10 % ... 100 % of step 1000) never land on its lowest epoch. The first epoch's
+    # KL, before the annealing lets it grow, is lower still but comes before the highest.
+    for seed, (low, at) in enumerate(((0.01, 300), (0.03, 350))):
+        run = fake_run(tmp_path, f"yan{seed}", "yan", "h36m", seed, kl_test=1.0, kl_train=1.0)
+        write_log(run, {49: 0.001, 99: 5.0, at: low, at + 10: low, 400: 2.0, 600: 1.0 + seed, 1000: 1.5})
+    summary = summarise(collect(tmp_path), ["cpu_small"])["settings"]["cpu_small"]["h36m"]
+    trace = summary["over_training"]["yan"]
+    assert trace["kl_lowest"]["mean"] == pytest.approx(0.02) and trace["kl_lowest"]["n"] == 2
+    assert trace["kl_lowest_step"]["mean"] == pytest.approx(325)  # the first step at the lowest value
+    assert min(s["mean"] for s in trace["kl"]) > 1.0
+    markdown = to_markdown(summarise(collect(tmp_path), ["cpu_small"]), "test")
+    row = next(line for line in markdown.splitlines() if "training KL of the epoch" in line)
+    assert row.rstrip(" |").endswith("(at 325 ± 35 (2))")  # whole steps
 
 
 def test_a_method_without_a_kl_term_has_no_kl_trace_in_the_summary(runs, tmp_path):

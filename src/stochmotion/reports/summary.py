@@ -15,7 +15,10 @@ setting it reports:
   (those present) and over every action;
 - **Over training**: each scheme's training KL of the epoch (csv/metrics.csv) and the
   diversity of its periodic checkpoints (curves.csv, Figures 5-6) at fixed fractions of its
-  training, seed means.
+  training, seed means; and each run's lowest training KL of the epoch after its highest (the
+  annealing's start, where the KL weight is near 0), with the step where it was logged
+  (`kl_lowest`, `kl_lowest_step`): how far the KL falls, which the fractions can miss (a
+  posterior that collapses while teacher forcing lasts and opens again after it).
 
 Every value is a mean over the seeds that a table cell of the same method would use
 (`stochmotion.reports.cells.select`), with its std and n, so the summary and the tables
@@ -147,15 +150,20 @@ def run_over_training(run: Path) -> dict | None:
     last = max([s for s, _ in kl] + [s for s, _ in diversity], default=None)
     if not last:
         return None
+    peak = max(range(len(kl)), key=lambda i: kl[i][1], default=0)
+    lowest = min(kl[peak:], key=lambda point: point[1], default=(None, None))  # its first step at that value
     return {
         "kl": at_fractions(kl, last),
         "diversity": at_fractions(diversity, last) if diversity else [None] * len(FRACTIONS),
         "last_step": last,
+        "kl_lowest": lowest[1],
+        "kl_lowest_step": lowest[0],
     }
 
 
 def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
-    """{method: {"fractions", "kl": [statistics], "diversity": [statistics], "last_step": statistics}}."""
+    """{method: {"fractions", "kl": [statistics], "diversity": [statistics], "last_step", "kl_lowest",
+    "kl_lowest_step": statistics}}."""
     rows = {}
     for method, runs in usable.items():
         traces = [t for t in (run_over_training(r.path) for r in runs) if t is not None]
@@ -166,7 +174,7 @@ def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
         rows[method] = {
             "fractions": list(FRACTIONS),
             "kl_status": status[0] if status else None,
-            "last_step": statistics([t["last_step"] for t in traces]),
+            **{key: statistics([t[key] for t in traces]) for key in ("last_step", "kl_lowest", "kl_lowest_step")},
             **{
                 key: [statistics([t[key][i] for t in traces]) for i in range(len(FRACTIONS))]
                 for key in ("kl", "diversity")
@@ -208,6 +216,14 @@ def cell(stats: dict, digits: int = 3) -> str:
     return f"{mean} ± {stats['std']:.2g} ({stats['n']})" if stats["std"] is not None else f"{mean} ({stats['n']})"
 
 
+def step_cell(stats: dict) -> str:
+    """A cell of training steps: whole numbers."""
+    if not stats["n"]:
+        return ""
+    spread = f" ± {stats['std']:.0f}" if stats["std"] is not None else ""
+    return f"{stats['mean']:.0f}{spread} ({stats['n']})"
+
+
 def metric_table(rows: dict[str, dict], keys: Sequence[str]) -> list[str]:
     lines = ["| method | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
     lines += [f"| {methods.label(m)} | " + " | ".join(cell(row[k]) for k in keys) + " |" for m, row in rows.items()]
@@ -225,14 +241,19 @@ def wins_table(wins: dict[str, dict[str, dict]], scope: str) -> list[str]:
 
 def training_table(rows: dict[str, dict]) -> list[str]:
     header = " | ".join(f"{int(f * 100)} %" for f in FRACTIONS)
-    lines = [f"| method | quantity | {header} |", "|---" * (len(FRACTIONS) + 2) + "|"]
+    lines = [
+        f"| method | quantity | {header} | lowest after the highest (at step) |",
+        "|---" * (len(FRACTIONS) + 3) + "|",
+    ]
     for method, row in rows.items():
         kl_name = "training KL of the epoch" + (f" ({row['kl_status']})" if row["kl_status"] else "")
-        for key, name in (("kl", kl_name), ("diversity", "diversity of the checkpoint")):
+        lowest = f"{cell(row['kl_lowest'])} (at {step_cell(row['kl_lowest_step'])})" if row["kl_lowest"]["n"] else ""
+        for key, name, last in (("kl", kl_name, lowest), ("diversity", "diversity of the checkpoint", "")):
             if key == "kl" and row["kl_status"] == "N/A":
                 continue
             if any(s["n"] for s in row[key]):
-                lines.append(f"| {methods.label(method)} | {name} | " + " | ".join(cell(s) for s in row[key]) + " |")
+                cells = " | ".join(cell(s) for s in row[key])
+                lines.append(f"| {methods.label(method)} | {name} | {cells} | {last} |")
     return lines
 
 
@@ -268,7 +289,7 @@ def to_markdown(summary: dict, command: str) -> str:
                     lines += wins_table(parts["euler_wins"], scope) + [""]
             if parts["over_training"]:
                 steps = ", ".join(
-                    f"{methods.label(m)} {cell(r['last_step'], 6)}" for m, r in parts["over_training"].items()
+                    f"{methods.label(m)} {step_cell(r['last_step'])}" for m, r in parts["over_training"].items()
                 )
                 lines += [f"Over training, at fractions of each run's last logged step ({steps}):", ""]
                 lines += training_table(parts["over_training"]) + [""]
