@@ -127,7 +127,9 @@ def test_fig4_of_a_run_whose_samples_are_gone_is_kept_not_redrawn_from_another(t
     (out / "fig4_samples.png").write_bytes(b"seed 0's figure")
     assert reports_main(["--runs", str(runs), "--out", str(out), "--force"]) == 0
     assert (out / "fig4_samples.png").read_bytes() == b"seed 0's figure"
-    assert "kept as they were: no samples here of" in (out / "index.md").read_text()
+    index = (out / "index.md").read_text()
+    assert "kept as they were: no samples here of" in index
+    assert "- [fig4_samples.png](fig4_samples.png)" in index  # kept, still one of the report's files
     # The same run archived (no samples) and live (its samples): drawn from the live one.
     live = tmp_path / "live" / "h36m_mixmatch_seed0"
     shutil.copytree(runs / "h36m_mixmatch_seed0", live)

@@ -115,6 +115,19 @@ def test_settings_are_reported_apart_and_a_rerun_supersedes_a_failure(tmp_path):
     assert {r.status for r in collect(runs)} == {"ok", "failed"}
 
 
+def test_a_setting_s_report_names_no_run_of_another_setting_among_its_results_without_numbers(tmp_path):
+    # the runs of another setting train in the same RUNS while this one is reported
+    runs = tmp_path / "runs"
+    fake_run(runs, "short", "mixmatch", "h36m", 0, setting="cpu_long_short_tf", diversity=1.0)
+    fake_run(runs, "long", "mixmatch", "h36m", 0, setting="cpu_long", state="incomplete")
+    fake_run(runs, "short_yan", "yan", "h36m", 0, setting="cpu_long_short_tf", state="incomplete")
+    out = tmp_path / "out"
+    assert main(["--runs", str(runs), "--out", str(out), "--setting", "cpu_long_short_tf", "--no-figures"]) == 0
+    index = (out / "index.md").read_text()
+    assert "Results found: 2 (1 incomplete, 1 ok)" in index
+    assert "short_yan" in index and "long`" not in index and "long`" not in (out / "euler_error.md").read_text()
+
+
 def test_tables_from_runs_name_their_sources_and_failures(tmp_path):
     runs = tmp_path / "runs"
     good = runs / "zv-h36m"

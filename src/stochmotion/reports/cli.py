@@ -21,7 +21,8 @@ Writes into OUT:
 - `summary.{md,json}`: the numbers findings quote beyond the tables: diversity decomposed,
   sample accuracy, Euler win counts, KL and diversity over training (`stochmotion.reports.summary`);
 - `fig4_samples.png`, `samples.gif`, `fig5_latent_diversity.png`, `fig6_diversity_quality.png`
-  (`stochmotion.reports.figures`);
+  (`stochmotion.reports.figures`), and `kl_over_training.png`, each scheme's training KL over
+  training beside the teacher-forcing and KL-weight schedules (`stochmotion.reports.kl_figure`);
 - `index.md`: what was written, the settings and runs it comes from, and every missing, failed,
   incomplete, unevaluated or unreadable result.
 
@@ -50,6 +51,7 @@ from stochmotion.reports.discovery import Result, collect
 from stochmotion.reports.draw import FIGURE_FILES, draw_figures
 from stochmotion.reports.euler import euler_listing, write_euler_table
 from stochmotion.reports.index import write_index
+from stochmotion.reports.kl_figure import KL_FIGURE, kl_over_training
 from stochmotion.reports.literature import read_literature
 from stochmotion.reports.render import write_table
 from stochmotion.reports.summary import SUMMARY_JSON, SUMMARY_MD, write_summary
@@ -64,6 +66,7 @@ OUTPUT_FILES = (
     SUMMARY_MD,
     SUMMARY_JSON,
     *FIGURE_FILES,
+    KL_FIGURE,
     "index.md",
 )
 
@@ -105,6 +108,8 @@ def write_reports(args: argparse.Namespace) -> tuple[list[Path], list[Result]]:
     found = [collect(folder) for folder in runs]  # e.g. an archive and the live runs
     everything, results = [r for results in found for r in results], first_of_each(found)
     settings = settings_of(results, args.setting)
+    # a run of another setting (say one still training beside these) is not this report's concern
+    results = [r for r in results if r.baseline or not r.setting or r.setting in settings]
     source = default_literature() if args.literature is None else Path(args.literature) if args.literature else None
     literature, literature_problems = read_literature(source)
     actions, horizons = tuple(args.actions.split(",")), tuple(args.horizons.split(","))
@@ -125,6 +130,9 @@ def write_reports(args: argparse.Namespace) -> tuple[list[Path], list[Result]]:
             chosen, out, Path(args.samples_run) if args.samples_run else None, args.condition
         )
         written += paths
+        path, notes = kl_over_training(results, settings, out)
+        written.append(path)
+        figure_notes += notes
     written.append(write_index(out, runs, written, results, settings, figure_notes, literature_problems))
     return written, results
 

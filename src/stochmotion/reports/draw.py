@@ -50,6 +50,7 @@ def draw_figures(
             "fig4 and samples.gif kept as they were: no samples here of "
             f"`{shown(preferred.path)}`, the run they would show"
         )
+        paths += [out / name for name in FIGURE_FILES[:2] if (out / name).is_file()]  # still the report's
         chosen = None
     elif chosen is None:
         reason = (

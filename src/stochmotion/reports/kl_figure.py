@@ -1,0 +1,135 @@
+"""kl_over_training.png: each scheme's training KL of the epoch over training, beside its schedules.
+
+One panel per (setting, dataset) of the report: every seed of every scheme whose Table 1 has a
+comparable KL as a thin line, the seed mean (on the steps all of them logged) as a thick one, on
+a log scale; and two vertical lines from the runs' own logs (csv/metrics.csv): the first step
+where teacher forcing is over (`schedule/p_tf` 0) and the first where the KL weight reaches 1/2
+(`schedule/kl_weight`, the logistic's midpoint), the medians over the panel's runs. So whether a
+posterior collapses, and when against the schedules, can be seen; summary.json holds the numbers
+(`over_training`: the KL at fractions of training and the lowest after the highest).
+
+Walker et al.'s KL (a sum of per-step KLs, "not comparable") and the schemes without a KL term
+(N/A) are left out and named in the figure's note.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from stochmotion import methods
+from stochmotion.reports.discovery import Result
+from stochmotion.reports.figures import placeholder, save, wrap
+from stochmotion.training.rundir import LOG_FILE
+
+KL_FIGURE = "kl_over_training.png"
+KL, P_TF, KL_WEIGHT = "train/kl_epoch", "schedule/p_tf", "schedule/kl_weight"
+FLOOR = 1e-4  # a KL logged as 0 is drawn here: the axis is logarithmic
+
+
+def kl_status(result: Result) -> str | None:
+    """Why the run's KL is not comparable ("N/A", "not comparable"), or None where it is."""
+    return ((result.metrics or {}).get("cell_status") or {}).get("kl_train")
+
+
+def first_step(log: pd.DataFrame, column: str, reached: float, above: bool) -> float | None:
+    """The first logged step where `column` is at least (`above`) or at most `reached`."""
+    if column not in log:
+        return None
+    rows = log.dropna(subset=[column])
+    hits = rows[rows[column] >= reached] if above else rows[rows[column] <= reached]
+    return float(hits["step"].iloc[0]) if len(hits) else None
+
+
+def read_log(run: Path) -> pd.DataFrame:
+    path = run / LOG_FILE
+    return pd.read_csv(path) if path.is_file() else pd.DataFrame()
+
+
+def median(values: Sequence[float | None]) -> float | None:
+    found = [v for v in values if v is not None]
+    return statistics.median(found) if found else None
+
+
+def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], colors: dict[str, str]) -> None:
+    for method, results in runs.items():
+        color = colors[method]
+        traces = []
+        for result in results:
+            log = logs[result.path]
+            trace = log.dropna(subset=[KL])[["step", KL]] if KL in log else pd.DataFrame()
+            if len(trace):
+                ax.plot(trace["step"], trace[KL].clip(lower=FLOOR), color=color, lw=0.6, alpha=0.45)
+                traces.append(trace.set_index("step")[KL])
+        if traces:
+            mean = pd.concat(traces, axis=1).dropna().mean(axis=1)
+            ax.plot(
+                mean.index, mean.clip(lower=FLOOR), color=color, lw=2, label=f"{methods.label(method)} ({len(traces)})"
+            )
+    every = [logs[r.path] for results in runs.values() for r in results]
+    for step, text, style in (
+        (median([first_step(log, P_TF, 0.0, above=False) for log in every]), "teacher forcing over", "--"),
+        (median([first_step(log, KL_WEIGHT, 0.5, above=True) for log in every]), "KL weight 1/2", ":"),
+    ):
+        if step is not None:
+            ax.axvline(step, color="0.3", ls=style, lw=1, label=f"{text} (step {step:.0f})")
+    ax.set_yscale("log")
+    ax.set_xlabel("training iteration")
+    ax.set_ylabel("training KL of the epoch (no annealing weight)")
+    ax.legend(fontsize=7, loc="upper right")
+
+
+Panels = dict[tuple[str, str], dict[str, list[Result]]]
+
+
+def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panels, dict[Path, pd.DataFrame], list[str]]:
+    """{(setting, dataset): {method: its evaluated runs, by seed}} of the schemes with a comparable
+    KL and a trace, h36m first; their logs; the schemes left out, with why."""
+    panels: Panels = {}
+    left_out: set[str] = set()
+    for r in results:
+        if r.baseline or not r.method or not r.dataset or r.setting not in settings or r.status != "ok":
+            continue
+        if kl_status(r):
+            left_out.add(f"{methods.label(r.method)} ({kl_status(r)})")
+            continue
+        panels.setdefault((r.setting, r.dataset), {}).setdefault(r.method, []).append(r)
+    logs = {r.path: read_log(r.path) for group in panels.values() for runs in group.values() for r in runs}
+    kept = {
+        key: {m: sorted(runs, key=lambda r: r.seed or 0) for m, runs in sorted(group.items())}
+        for key, group in sorted(panels.items(), key=lambda item: (item[0][0], item[0][1] != "h36m", item[0][1]))
+        if any(KL in logs[r.path] for runs in group.values() for r in runs)
+    }
+    return kept, logs, sorted(left_out)
+
+
+def draw(panels: Panels, logs: dict[Path, pd.DataFrame], left_out: Sequence[str]) -> Figure:
+    drawn = sorted({m for group in panels.values() for m in group})
+    colors = {m: f"C{i % 10}" for i, m in enumerate(drawn)}  # one colour a method in every panel
+    fig = Figure(figsize=(6.5 * len(panels), 4.4), constrained_layout=True)
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, ((setting, dataset), group) in zip(axes, panels.items()):
+        draw_panel(ax, group, logs, colors)
+        ax.set_title(f"{setting}, {dataset}: thin lines seeds, thick their mean (n)", fontsize=9)
+    if left_out:
+        text = f"Left out (KL absent or not comparable): {', '.join(left_out)}"
+        fig.suptitle(wrap(text, 60 * len(panels)), fontsize=8)
+    return fig
+
+
+def kl_over_training(results: Sequence[Result], settings: Sequence[str], out: Path) -> tuple[Path, list[str]]:
+    """The figure into OUT/kl_over_training.png (a placeholder where no run has a KL trace);
+    (its path, notes for the index)."""
+    panels, logs, left_out = panels_of(results, settings)
+    path = out / KL_FIGURE
+    if not panels:
+        reason = "no evaluated run with a KL trace"
+        return placeholder(path, "Training KL over training", [reason]), [f"{KL_FIGURE}: {reason}"]
+    drawn = sorted({m for group in panels.values() for m in group})
+    notes = [f"{KL_FIGURE} draws {', '.join(methods.label(m) for m in drawn)}"]
+    notes += [f"{KL_FIGURE} leaves out {', '.join(left_out)}"] if left_out else []
+    return save(draw(panels, logs, left_out), path), notes
