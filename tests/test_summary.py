@@ -50,6 +50,10 @@ def runs(tmp_path) -> Path:
             values |= {"kl_test": 4.0 - seed if method == "yan" else 5.0, "kl_train": 3.0 + seed}
             if method == "mixmatch":
                 values |= {"diversity_z_only": 0.8 + seed, "diversity_index_only": 0.5}
+                values |= {
+                    "noise_weight_ratio": 0.1 * (seed + 1),
+                    "noise_weight_norms": {"noise": seed, "condition": 4.0},
+                }
             euler = {"walking": {"80": e80, "160": e160}, "posing": {"80": e80 + 1, "160": e160}}
             run = fake_run(root, f"{method}{seed}", method, "h36m", seed, euler_error=euler, **values)
             write_log(run, {99: 5.0 + seed, 249: 3.0, 499: 2.0 + seed, 999: 1.0 - 0.5 * seed})
@@ -71,6 +75,11 @@ def test_a_summary_holds_the_runs_own_numbers(runs):
     assert posterior["yan"]["kl_test"] == {"mean": 3.5, "std": pytest.approx(stats.stdev([4.0, 3.0])), "n": 2}
     assert posterior["mixmatch"]["kl_train"]["mean"] == 3.5 and posterior["mixmatch"]["kl_test"]["std"] == 0.0
     assert "walker" not in posterior  # its KL is null: no row, rather than a number that compares with none
+    noise = summary["noise_weights"]
+    assert list(noise) == ["mixmatch"]  # the others have no noise weights in their metrics.json
+    assert noise["mixmatch"]["noise_weight_ratio"]["mean"] == pytest.approx(0.15)
+    assert noise["mixmatch"]["noise_weight_norms.noise"]["mean"] == 0.5  # nested in metrics.json
+    assert noise["mixmatch"]["noise_weight_norms.condition"] == {"mean": 4.0, "std": 0.0, "n": 2}
 
     # Seed means, walking: Mix-and-Match (0.4, 0.6) against Yan (0.5, 0.5); posing: +1 at 80 ms.
     wins = summary["euler_wins"]

@@ -38,6 +38,7 @@ TEMPLATES = (
     ("docs/templates/evaluators.md", "docs/evaluators.md"),
     ("docs/templates/cpu_small.md", "reports/cpu_small/FINDINGS.md"),
     ("docs/templates/cpu_long_short_tf.md", "reports/cpu_long/cpu_long_short_tf/FINDINGS.md"),
+    ("docs/templates/cpu_long.md", "reports/cpu_long/cpu_long/FINDINGS.md"),
     ("docs/templates/quality_sanity.md", "reports/quality_sanity/FINDINGS.md"),
     ("docs/templates/position_data.md", "reports/position_protocol/DATA.md"),
     ("docs/templates/position_findings.md", "reports/position_protocol/FINDINGS.md"),

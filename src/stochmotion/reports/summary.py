@@ -9,6 +9,8 @@ setting it reports:
 - **The posterior**: test KL and Tr KL (Table 1's cells: the KL without its annealing weight at
   the evaluated checkpoint, on test windows and on a fixed set of training windows), for the
   schemes whose Table 1 has them;
+- **Noise weights**: the noise-weight ratio of SPEC 5 and its two norms (z's, through g's
+  weights and bias for Mix-and-Match and Yan, and the condition's), for the schemes that have it;
 - **Sample accuracy**: ADE, FDE, MMADE and MMFDE of the K samples (metrics/displacement.py);
 - **Euler win counts**: for every pair of methods, in how many (action, horizon) cells of the
   Euler-angle error one method's seed mean is lower than the other's, over the paper's actions
@@ -44,6 +46,7 @@ SUMMARY_MD, SUMMARY_JSON = "summary.md", "summary.json"
 DECOMPOSITION = ("diversity", "diversity_z_only", "diversity_index_only")
 POSTERIOR = ("kl_test", "kl_train")  # null in metrics.json where not comparable (Walker) or absent
 ACCURACY = ("ade", "fde", "mmade", "mmfde")
+NOISE_WEIGHTS = ("noise_weight_ratio", "noise_weight_norms.noise", "noise_weight_norms.condition")
 FRACTIONS = (0.1, 0.25, 0.5, 0.75, 1.0)  # of a run's training steps, for the over-training rows
 KL_COLUMN = "train/kl_epoch"
 EULER_TABLES = ("table2", "table3")
@@ -71,10 +74,11 @@ def methods_of(results: Sequence[Result], dataset: str, setting: str) -> list[st
 
 def metric_rows(usable: dict[str, list[Result]], keys: Sequence[str]) -> dict[str, dict]:
     """{method: {key: {"mean", "std", "n"}}} for the methods whose results have at least one of
-    `keys`: the table cell of the metric (`cells.make_cell`), so the summary and the tables agree."""
+    `keys` (dotted: nested in metrics.json): the table cell of the metric (`cells.make_cell`), so
+    the summary and the tables agree."""
     rows = {}
     for method, runs in usable.items():
-        cells = {key: make_cell(runs, [], (key,), method, "") for key in keys}
+        cells = {key: make_cell(runs, [], tuple(key.split(".")), method, "") for key in keys}
         row = {key: {"mean": cell.mean, "std": cell.std, "n": cell.n} for key, cell in cells.items()}
         if any(cell["n"] for cell in row.values()):
             rows[method] = row
@@ -197,6 +201,7 @@ def summarise(results: Sequence[Result], settings: Sequence[str]) -> dict:
                 "seeds": {m: sorted(r.seed for r in runs if r.seed is not None) for m, runs in usable.items()},
                 "decomposition": metric_rows(schemes, DECOMPOSITION),
                 "posterior": metric_rows(schemes, POSTERIOR),
+                "noise_weights": metric_rows(schemes, NOISE_WEIGHTS),
                 "accuracy": metric_rows(usable, ACCURACY),
                 "euler_wins": euler_wins(usable),
                 "over_training": over_training(schemes),
@@ -273,6 +278,12 @@ def to_markdown(summary: dict, command: str) -> str:
             if parts["posterior"]:
                 lines += ["The posterior: KL on test windows and on the fixed training windows (Tr KL):", ""]
                 lines += metric_table(parts["posterior"], POSTERIOR) + [""]
+            if parts["noise_weights"]:
+                lines += [
+                    "The weights acting on z and on the condition (SPEC 5; z's through g for Mix-and-Match and Yan):",
+                    "",
+                ]
+                lines += metric_table(parts["noise_weights"], NOISE_WEIGHTS) + [""]
             if parts["accuracy"]:
                 lines += (
                     ["Sample accuracy of the K samples (metres):", ""]

@@ -1,0 +1,6 @@
+- baseline=real_motion
+- data=h36m
+- k=50
+- n_conditions=50
+- euler_k=50
+- quality_n=2000
