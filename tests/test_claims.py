@@ -74,7 +74,8 @@ def test_verdicts_come_from_the_tables_per_seed_values_and_reach_the_readme(tmp_
     row = next(line for line in text.splitlines() if "more diverse than Yan" in line)
     human36m, cmu = row.strip("| ").split(" | ")[1:]
     assert human36m == f"**supported**: 1.9 [{low:.3g}, {high:.3g}], 3 and 3 seeds"
-    assert cmu == "**inconclusive (1 and 0 seeds)**"  # one of the two has no run: no difference
+    assert cmu == "no run"  # one of the two has no run: no difference, and the block says what the cell means
+    assert "no run: one of the two methods has no run in that setting." in text
     euler = next(line for line in text.splitlines() if "Euler error at 80 ms is lower than Yan" in line)
     assert "**supported**" in euler.split(" | ")[1]  # Tables 2-3 are Human3.6M's
     assert "paper:" not in text  # the paper's numbers are in claims.md
@@ -100,7 +101,7 @@ def test_a_readme_block_sets_several_folders_side_by_side(tmp_path):
     assert lines[1] == "| claim | Human3.6M, cpu_small | CMU Mocap, cpu_small | Human3.6M, cpu_long |"
     diverse = next(line for line in lines if "more diverse than Yan" in line).strip("| ").split(" | ")
     small, _, _ = welch([3.0, 3.1], [1.0, 1.2])
-    assert diverse[1].startswith(f"**supported**: {small:.3g} [") and diverse[2] == "**inconclusive (2 and 0 seeds)**"
+    assert diverse[1].startswith(f"**supported**: {small:.3g} [") and diverse[2] == "no run"
     long, low, high = welch([1.0, 1.1], [2.0, 2.05])  # Yan more diverse at cpu_long
     assert diverse[3] == f"**contradicted**: {long:.3g} [{low:.3g}, {high:.3g}], 2 and 2 seeds"
     assert any("than Walker" in line for line in lines)  # Mix-and-Match has runs: a row, without a difference
@@ -111,7 +112,7 @@ def test_a_readme_block_sets_several_folders_side_by_side(tmp_path):
         fake_run(tmp_path / "yan_only", f"yan{seed}", "yan", "h36m", seed, diversity=1.0 + 0.2 * seed)
     assert main(["--runs", str(tmp_path / "yan_only"), "--out", str(tmp_path / "yan"), "--no-figures"]) == 0
     block = claims.readme_block(tmp_path / "yan", Path("yan"))
-    assert "than Yan et al. | **inconclusive (0 and 2 seeds)**" in block and "than Barsoum" not in block
+    assert "than Yan et al. | no run |" in block and "than Barsoum" not in block
 
 
 def test_the_claims_file_names_columns_and_methods_the_tables_have():

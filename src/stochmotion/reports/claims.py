@@ -45,6 +45,7 @@ from stochmotion.reports.tables import DATASET_LABELS
 
 CLAIMS_FILE = Path("reports") / "claims.yaml"
 NOT_RUN = "not run"  # neither method has a run in that group and setting
+NO_RUN = "no run"  # the README's cell where one of the two has none
 FIELDS = ("id", "setting", "group", "text", "better", "worse", "column", "table", "n_better", "n_worse")
 
 
@@ -286,8 +287,8 @@ def readme_cell(row: dict) -> str:
     """One claim in one group: its verdict, the difference with its interval, and the seeds."""
     if row["verdict"] == NOT_RUN:
         return NOT_RUN
-    if not row["difference"]:  # one of the two has no run: its verdict names the seeds
-        return f"**{row['verdict']}**"
+    if not row["difference"]:  # one of the two has no run (claims.md gives the seeds of each)
+        return NO_RUN
     numbers = number(float(row["difference"]))
     if row["low"]:
         numbers += f" [{number(float(row['low']))}, {number(float(row['high']))}]"
@@ -341,6 +342,8 @@ def readme_block(directories: Path | Sequence[Path], link_dirs: Path | Sequence[
         cells = [claim["cells"].get(column) for column in columns]
         if any(cell and cell["verdict"] != NOT_RUN for cell in cells):
             lines.append(f"| {claim['text']} | " + " | ".join(readme_cell(c) if c else "" for c in cells) + " |")
+    if any(f"| {NO_RUN} |" in line for line in lines):
+        notes.append(f"{NO_RUN}: one of the two methods has no run in that setting.")
     notes += [f"The Euler claims (Tables 2-3, Human3.6M) are judged on the {group}." for group in pooled]
     shown_targets = ", ".join(f"[{t}]({t})" for t in targets)
     notes.append(f"Every number, with both methods' means and the paper's: {shown_targets}.")
