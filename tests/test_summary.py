@@ -52,7 +52,7 @@ def runs(tmp_path) -> Path:
                 values |= {"diversity_z_only": 0.8 + seed, "diversity_index_only": 0.5}
                 values |= {
                     "noise_weight_ratio": 0.1 * (seed + 1),
-                    "noise_weight_norms": {"noise": seed, "condition": 4.0},
+                    "noise_weight_norms": {"noise": seed, "condition": 4.0, "noise_linear": 9.0},
                 }
             euler = {"walking": {"80": e80, "160": e160}, "posing": {"80": e80 + 1, "160": e160}}
             run = fake_run(root, f"{method}{seed}", method, "h36m", seed, euler_error=euler, **values)
@@ -80,6 +80,7 @@ def test_a_summary_holds_the_runs_own_numbers(runs):
     assert noise["mixmatch"]["noise_weight_ratio"]["mean"] == pytest.approx(0.15)
     assert noise["mixmatch"]["noise_weight_norms.noise"]["mean"] == 0.5  # nested in metrics.json
     assert noise["mixmatch"]["noise_weight_norms.condition"] == {"mean": 4.0, "std": 0.0, "n": 2}
+    assert noise["mixmatch"]["noise_weight_norms.noise_linear"]["mean"] == 9.0
 
     # Seed means, walking: Mix-and-Match (0.4, 0.6) against Yan (0.5, 0.5); posing: +1 at 80 ms.
     wins = summary["euler_wins"]

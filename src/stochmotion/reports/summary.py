@@ -10,7 +10,9 @@ setting it reports:
   the evaluated checkpoint, on test windows and on a fixed set of training windows), for the
   schemes whose Table 1 has them;
 - **Noise weights**: the noise-weight ratio of SPEC 5 and its two norms (z's, through g's
-  weights and bias for Mix-and-Match and Yan, and the condition's), for the schemes that have it;
+  weights and bias for Mix-and-Match and Yan, and the condition's), for the schemes that have it,
+  with z's norm through g's weights without its gate (`noise_linear`): far above `noise`, g
+  switches z off;
 - **Sample accuracy**: ADE, FDE, MMADE and MMFDE of the K samples (metrics/displacement.py);
 - **Euler win counts**: for every pair of methods, in how many (action, horizon) cells of the
   Euler-angle error one method's seed mean is lower than the other's, over the paper's actions
@@ -46,7 +48,12 @@ SUMMARY_MD, SUMMARY_JSON = "summary.md", "summary.json"
 DECOMPOSITION = ("diversity", "diversity_z_only", "diversity_index_only")
 POSTERIOR = ("kl_test", "kl_train")  # null in metrics.json where not comparable (Walker) or absent
 ACCURACY = ("ade", "fde", "mmade", "mmfde")
-NOISE_WEIGHTS = ("noise_weight_ratio", "noise_weight_norms.noise", "noise_weight_norms.condition")
+NOISE_WEIGHTS = (  # noise_linear: z's weights through g without its gate (Mix-and-Match, Yan)
+    "noise_weight_ratio",
+    "noise_weight_norms.noise",
+    "noise_weight_norms.noise_linear",
+    "noise_weight_norms.condition",
+)
 FRACTIONS = (0.1, 0.25, 0.5, 0.75, 1.0)  # of a run's training steps, for the over-training rows
 KL_COLUMN = "train/kl_epoch"
 EULER_TABLES = ("table2", "table3")
