@@ -9,7 +9,7 @@ posterior collapses, and when against the schedules, can be seen; summary.json h
 (`over_training`: the KL at fractions of training and the lowest after the highest).
 
 Walker et al.'s KL (a sum of per-step KLs, "not comparable") and the schemes without a KL term
-(N/A) are left out and named in the figure's note.
+(N/A) are left out and named above the panels.
 """
 
 from __future__ import annotations
