@@ -1,0 +1,5 @@
+- experiment=cpu_long
+- data=h36m
+- conditioning=yan
+- seed=1
+- callbacks=[default,training_curves]
