@@ -84,6 +84,12 @@ def select(results: Sequence[Result], method: str, dataset: str, setting: str) -
     return list(usable.values()), problems
 
 
+def cell_status(result: Result, key: str) -> str | None:
+    """The scheme's own reason why `key` has no number in the result's metrics.json ("N/A", "not
+    comparable"; its `cell_status`), or None."""
+    return ((result.metrics or {}).get("cell_status") or {}).get(key)
+
+
 def make_cell(
     usable: Sequence[Result], problems: Sequence[Result], key: tuple[str, ...], method: str, dataset: str
 ) -> Cell:
@@ -100,7 +106,7 @@ def make_cell(
             reasons.append(f"{reason} (`{shown(r.eval_dir / 'metrics.json')}`)")
             own[reason] = None
             # "N/A" or "not comparable": the scheme's own reason, the same for every seed
-            statuses.add((r.metrics.get("cell_status") or {}).get(key[0]))
+            statuses.add(cell_status(r, key[0]))
     problem_notes = [f"{method} / {dataset}: {r.describe()}" for r in problems]
     if not values and len(statuses) == 1 and None not in statuses:  # the scheme's status, whatever the other seeds
         return Cell(status=str(statuses.pop()), notes=list(own) + problem_notes)

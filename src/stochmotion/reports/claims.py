@@ -45,7 +45,7 @@ from stochmotion.reports.tables import DATASET_LABELS
 
 CLAIMS_FILE = Path("reports") / "claims.yaml"
 NOT_RUN = "not run"  # neither method has a run in that group and setting
-NO_RUN = "no run"  # the README's cell where one of the two has none
+NO_RUN = "no run"  # a method without a run: claims.md's mean, the README's cell where one of the two has none
 FIELDS = ("id", "setting", "group", "text", "better", "worse", "column", "table", "n_better", "n_worse")
 
 
@@ -192,7 +192,7 @@ def mean(values: Sequence[float]) -> float | None:
 
 def summary(values: list[float]) -> str:
     if not values:
-        return "no run"
+        return NO_RUN
     return f"{mean(values):.3g} (n = {len(values)})"
 
 
@@ -338,11 +338,14 @@ def readme_block(directories: Path | Sequence[Path], link_dirs: Path | Sequence[
     else:
         lines = ["| claim | " + " | ".join(f"{GROUP_LABELS[g]}, {s}" for s, g in columns) + " |"]
     lines.append("|---" * (len(columns) + 1) + "|")
+    shown_cells: list[str] = []
     for claim in claims.values():
         cells = [claim["cells"].get(column) for column in columns]
         if any(cell and cell["verdict"] != NOT_RUN for cell in cells):
-            lines.append(f"| {claim['text']} | " + " | ".join(readme_cell(c) if c else "" for c in cells) + " |")
-    if any(f"| {NO_RUN} |" in line for line in lines):
+            texts = [readme_cell(c) if c else "" for c in cells]
+            lines.append(f"| {claim['text']} | " + " | ".join(texts) + " |")
+            shown_cells += texts
+    if NO_RUN in shown_cells:
         notes.append(f"{NO_RUN}: one of the two methods has no run in that setting.")
     notes += [f"The Euler claims (Tables 2-3, Human3.6M) are judged on the {group}." for group in pooled]
     shown_targets = ", ".join(f"[{t}]({t})" for t in targets)

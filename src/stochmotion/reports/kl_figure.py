@@ -22,6 +22,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from stochmotion import methods
+from stochmotion.reports.cells import cell_status
 from stochmotion.reports.discovery import Result
 from stochmotion.reports.figures import placeholder, save, wrap
 from stochmotion.training.rundir import LOG_FILE
@@ -29,11 +30,6 @@ from stochmotion.training.rundir import LOG_FILE
 KL_FIGURE = "kl_over_training.png"
 KL, P_TF, KL_WEIGHT = "train/kl_epoch", "schedule/p_tf", "schedule/kl_weight"
 FLOOR = 1e-4  # a KL logged as 0 is drawn here: the axis is logarithmic
-
-
-def kl_status(result: Result) -> str | None:
-    """Why the run's KL is not comparable ("N/A", "not comparable"), or None where it is."""
-    return ((result.metrics or {}).get("cell_status") or {}).get("kl_train")
 
 
 def first_step(log: pd.DataFrame, column: str, reached: float, above: bool) -> float | None:
@@ -94,8 +90,8 @@ def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panel
     for r in results:
         if r.baseline or not r.method or not r.dataset or r.setting not in settings or r.status != "ok":
             continue
-        if kl_status(r):
-            left_out.add(f"{methods.label(r.method)} ({kl_status(r)})")
+        if status := cell_status(r, "kl_train"):  # N/A, or Walker's "not comparable"
+            left_out.add(f"{methods.label(r.method)} ({status})")
             continue
         panels.setdefault((r.setting, r.dataset), {}).setdefault(r.method, []).append(r)
     logs = {r.path: read_log(r.path) for group in panels.values() for runs in group.values() for r in runs}

@@ -39,7 +39,7 @@ from itertools import permutations
 from pathlib import Path
 
 from stochmotion import methods
-from stochmotion.reports.cells import make_cell, select
+from stochmotion.reports.cells import cell_status, make_cell, select
 from stochmotion.reports.discovery import Result
 from stochmotion.reports.tables import HORIZONS_MS, STANDARD_ACTIONS
 from stochmotion.training.rundir import CURVES_FILE, LOG_FILE
@@ -181,7 +181,7 @@ def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
         if not traces:
             continue
         # N/A: the scheme has no KL term; "not comparable": Walker's sum of per-step KLs.
-        status = sorted(str(s) for r in runs if (s := ((r.metrics or {}).get("cell_status") or {}).get("kl_train")))
+        status = sorted(str(s) for r in runs if (s := cell_status(r, "kl_train")))
         rows[method] = {
             "fractions": list(FRACTIONS),
             "kl_status": status[0] if status else None,
