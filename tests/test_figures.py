@@ -16,7 +16,11 @@ from conftest import TINY_TRAIN as TINY
 from hydra import compose, initialize_config_dir
 from PIL import Image
 
+from stochmotion import scales
+from stochmotion.drivers import reproduce
 from stochmotion.evaluation.curves import COLUMNS, curves_from_checkpoints, read_curves
+from stochmotion.evaluation.curves import write_curves as write_curves_file
+from stochmotion.evaluation.predictors import load_model
 from stochmotion.reports import figures as F
 from stochmotion.reports.cli import main as reports_main
 from stochmotion.skeleton import skeleton_for
@@ -188,3 +192,35 @@ def test_curves_match_the_saved_checkpoints_and_leave_training_unchanged(tmp_pat
             assert float(after[step][column]) == pytest.approx(float(before[step][column]), rel=1e-6), (step, column)
         assert 0.0 <= float(after[step]["quality"]) <= 1.0 and after[step]["source"] == "checkpoint"
     assert after[0] == before[0]  # no checkpoint at step 0: the callback's row stays
+
+
+def test_a_curves_file_from_before_the_gate_column_gets_it_from_the_checkpoints(tmp_path, capsys):
+    run = tmp_path / "with"
+    tiny_run(run, curves=True)
+    path = run / "curves.csv"
+    rows = read_curves(path)
+    for step in (2, 4):  # Mix-and-Match has g: the callback measured the checkpoint's gate
+        network = load_model(Path(rows[step]["checkpoint"])).network
+        assert float(rows[step]["gate_open"]) == pytest.approx(network.conditioning.gate_open(), rel=1e-9)
+    old = pd.read_csv(path).drop(columns=["gate_open"])  # a file written before the column existed
+    old.to_csv(path, index=False)
+    repro = reproduce.Reproduction(scales.load("smoke"), tmp_path / "runs", tmp_path / "out", dry_run=True)
+    repro.run_dir = lambda *args, **kwargs: run  # type: ignore[method-assign]
+    repro.quality_curves("h36m", "mixmatch")  # quality is missing too: a step either way
+    assert "stochmotion.evaluation.curves" in capsys.readouterr().out
+
+    curves_from_checkpoints(run, n_conditions=4, k=3)  # neither overwrite nor quality
+    after = read_curves(path)
+    for step in (2, 4):  # the gate is back, and nothing else was measured again
+        assert float(after[step]["gate_open"]) == pytest.approx(float(rows[step]["gate_open"]), rel=1e-9)
+        assert after[step]["source"] == "callback"  # a measured point would say "checkpoint"
+    assert after[0]["gate_open"] == ""  # no checkpoint at step 0 to measure
+    for step in (2, 4):
+        after[step]["quality"] = "0.5"
+    write_curves_file(path, after)
+    repro.quality_curves("h36m", "mixmatch")
+    assert "measured already" in capsys.readouterr().out
+    old = pd.read_csv(path).drop(columns=["gate_open"])
+    old.to_csv(path, index=False)
+    repro.quality_curves("h36m", "mixmatch")  # every Quality there, the gate column missing: a step
+    assert "stochmotion.evaluation.curves" in capsys.readouterr().out

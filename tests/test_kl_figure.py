@@ -73,3 +73,22 @@ def test_the_figure_is_written_and_without_a_kl_trace_a_placeholder_says_why(run
     fake_run(empty, "none0", "none", "h36m", 0, cell_status={"kl_train": "N/A"})
     path, notes = kl_over_training(collect(empty), ["cpu_small"], empty)
     assert path.is_file() and notes == [f"{KL_FIGURE}: no evaluated run with a KL trace"]
+
+
+def test_a_second_row_draws_the_gate_where_the_curves_measured_it(runs):
+    for seed, gate in enumerate(((0.4, 0.2, 0.0), (0.2, 0.1, 0.1))):
+        with open(runs / f"mm{seed}" / "curves.csv", "w", newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(["step", "diversity", "gate_open"])
+            writer.writerows([[0, 0.0, ""], *([step, 1.0, g] for step, g in zip((100, 200, 400), gate))])
+    panels, logs, left_out = panels_of(collect(runs), ["cpu_small"])
+    figure = draw(panels, logs, left_out)
+    assert len(figure.axes) == 4  # two panels, each with its gate beneath
+    gate_axis = figure.axes[2]  # beneath Human3.6M's KL (row-major)
+    lines = {line.get_label(): line for line in gate_axis.get_lines()}
+    mean = lines["Mix-and-Match (2)"]
+    assert list(mean.get_xdata()) == [100, 200, 400] and np.allclose(mean.get_ydata(), [0.3, 0.15, 0.05])
+    assert "Yan et al. (concatenation) (2)" not in lines  # its runs have no gate column
+    assert gate_axis.get_ylim() == (0, 1)
+    assert not figure.axes[3].get_lines() and "measured" in figure.axes[3].texts[0].get_text()  # CMU: no gate
+    assert len(draw(*panels_of(collect(runs), ["cpu_long"])).axes) == 1  # that setting's run has no curves

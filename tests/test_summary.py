@@ -34,11 +34,13 @@ def write_log(run: Path, kl_by_step: dict[int, float]) -> None:
             writer.writerow([i, step, "", 50.0])  # a validation row: no KL
 
 
-def write_curves(run: Path, diversity_by_step: dict[int, float]) -> None:
+def write_curves(run: Path, diversity_by_step: dict[int, float], gate_by_step: dict | None = None) -> None:
+    """curves.csv with its diversity and, given `gate_by_step`, a gate_open column ("": no g)."""
     with open(run / "curves.csv", "w", newline="") as stream:
         writer = csv.writer(stream)
-        writer.writerow(["step", "diversity"])
-        writer.writerows(diversity_by_step.items())
+        writer.writerow(["step", "diversity"] + (["gate_open"] if gate_by_step is not None else []))
+        for step, diversity in diversity_by_step.items():
+            writer.writerow([step, diversity] + ([gate_by_step[step]] if gate_by_step is not None else []))
 
 
 @pytest.fixture
@@ -93,6 +95,22 @@ def test_a_summary_holds_the_runs_own_numbers(runs):
     # At 10 % (step 100): the KL logged at step 99; at 25 % (250): step 249's; at 100 %: step 999's.
     assert [s["mean"] for s in trace["kl"]] == pytest.approx([5.5, 3.0, 2.5, 2.5, 0.75])
     assert [s["mean"] for s in trace["diversity"]] == pytest.approx([0.0, 0.0, 1.0, 1.0, 2.5])
+
+
+def test_the_gate_is_traced_for_the_runs_whose_curves_measured_it(runs):
+    diversity = {0: 0.0, 500: 1.0, 1000: 2.0}
+    for seed in (0, 1):
+        write_curves(runs / f"mixmatch{seed}", diversity, {0: "", 500: 0.3, 1000: 0.01 * (seed + 1)})
+        write_curves(runs / f"yan{seed}", diversity, {0: "", 500: "", 1000: ""})  # measured: no g
+    summary = summarise(collect(runs), ["cpu_small"])
+    over_training = summary["settings"]["cpu_small"]["h36m"]["over_training"]
+    gate = over_training["mixmatch"]["gate_open"]
+    # Step 0 has no gate, so 10 % and 25 % (steps 100, 250) have none; 50 %, 75 % step 500's; 100 % step 1000's.
+    assert [s["n"] for s in gate] == [0, 0, 2, 2, 2]
+    assert [s["mean"] for s in gate[2:]] == pytest.approx([0.3, 0.3, 0.015])
+    assert "gate_open" not in over_training["yan"]
+    rows = [line for line in to_markdown(summary, "test").splitlines() if "units open under the prior" in line]
+    assert len(rows) == 1 and rows[0].startswith("| Mix-and-Match |") and "0.015 ± 0.0071 (2)" in rows[0]
 
 
 def test_the_lowest_training_kl_is_the_trace_s_minimum_where_the_fractions_miss_it(tmp_path):

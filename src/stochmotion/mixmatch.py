@@ -237,8 +237,31 @@ class MixAndMatch(Conditioning):
             gate = (z @ w_g.T + b_g > 0).double()  # (draws, L - n): D(z)
             # ||W_v D W_g||_F^2 = sum_{a, d} (sum_m W_v[a, m] D[m] W_g[m, d])^2, per draw
             squared = torch.einsum("am,sm,md->sad", w_v, gate, w_g).square().sum((1, 2))  # (draws,)
+        gate_open = self.gate_open(draws)
+        assert gate_open is not None  # g exists
         return {
             "noise": float(squared.mean().sqrt()),
             "noise_linear": weight_norm(*(w[:, complement] @ g.weight[complement] for w in weights)),
             "condition": condition,
+            "gate_open": gate_open,
         }
+
+    def gate_open(self, draws: int = NORM_DRAWS) -> float | None:
+        """The fraction of g's units that a prior z switches on, over the units that carry z.
+
+        The mean of 1[(W_g z + b_g)_u > 0] over `draws` seeded draws z ~ N(0, I) (the same
+        draws as the noise norm's) and over the units u that can receive z: all L for
+        Mix-and-Match, whose index sets move z across every unit; I0' for a fixed-index
+        scheme (Yan's), whose other units never read g. Near 0, g passes (almost) no noise
+        on, whatever its weights: the decoder's input no longer depends on z. None for rank
+        placement (no g).
+        """
+        if self.latent_map is None:
+            return None
+        g = self.latent_map[0]
+        assert isinstance(g, nn.Linear), g
+        units = torch.arange(self.hidden_size) if self.samples_index_sets else self.canonical_indices()[1].cpu()
+        with torch.no_grad():
+            z = torch.randn(draws, self.noise_size, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+            pre = z @ g.weight[units].double().cpu().T + g.bias[units].double().cpu()  # (draws, units)
+        return float((pre > 0).double().mean())

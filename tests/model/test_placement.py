@@ -139,3 +139,21 @@ def test_noise_weight_norms_act_through_the_latent_map_its_bias_and_its_gate():
     with torch.no_grad():
         made.latent_map[0].weight.zero_()
     assert made.noise_weight_norms()["noise"] == 0.0
+
+
+@pytest.mark.parametrize("cls", [MixAndMatch, Concatenation])
+def test_the_gate_fraction_counts_the_units_a_prior_z_opens_among_those_that_carry_it(cls):
+    made = scheme(cls)
+    g = made.latent_map[0]
+    opened = made.gate_open()
+    assert 0.0 < opened < 1.0 and made.noise_weight_norms()["gate_open"] == opened
+    indices, carriers = made.canonical_indices()
+    with torch.no_grad():
+        g.bias[carriers] = 1e3  # the units of I0' always open,
+        g.bias[indices] = -1e3  # those of I0 always shut
+    # Yan's z reaches I0' only; Mix-and-Match's index sets move it across every unit.
+    assert made.gate_open() == (1.0 if cls is Concatenation else pytest.approx(len(carriers) / L))
+    with torch.no_grad():
+        g.bias.fill_(-1e3)
+    assert made.gate_open() == 0.0
+    assert scheme(cls, placement="rank").gate_open() is None  # no g

@@ -18,7 +18,10 @@ Columns: `step`, `checkpoint` (the periodic checkpoint of that step, or empty wh
 was measured in memory before one existed, e.g. step 0), `latent_diversity_mean` and
 `latent_diversity_std` (SPEC 5, Fig. 5: mean pairwise distance of the decoder's initial
 states h_z over K samples, mean and std over the N conditions), `diversity` (SPEC 5, in the
-model's output space, of the K futures decoded from those same h_z), `quality`
+model's output space, of the K futures decoded from those same h_z), `gate_open` (the fraction
+of g's units that a prior z switches on, `MixAndMatch.gate_open`: Mix-and-Match and Yan with
+position placement, empty for the schemes without g; a file written before the column existed
+has no such column, and the offline command adds it), `quality`
 (1 - held-out accuracy of a real-vs-generated classifier, empty until computed), `n_conditions`,
 `k`, `source` ("callback" or "checkpoint").
 
@@ -61,6 +64,7 @@ COLUMNS = (
     "latent_diversity_mean",
     "latent_diversity_std",
     "diversity",
+    "gate_open",
     "quality",
     "n_conditions",
     "k",
@@ -112,9 +116,17 @@ def curve_point(network: MotionNetwork, observed: torch.Tensor, steps: int, k: i
         "latent_diversity_mean": float(summary["mean"]),
         "latent_diversity_std": float(summary["std"]),
         "diversity": float(diversity.compute()),
+        "gate_open": gate_open(network),
         "n_conditions": n,
         "k": k,
     }
+
+
+def gate_open(network: MotionNetwork) -> float | str:
+    """The scheme's `gate_open` (fraction of g's units open under the prior), or "" where it has no g."""
+    measure = getattr(network.conditioning, "gate_open", None)
+    value = measure() if measure is not None else None
+    return "" if value is None else value
 
 
 def checkpoint_quality(
@@ -237,8 +249,9 @@ def curves_from_checkpoints(
     """Fill RUN_DIR/curves.csv from the run's periodic checkpoints; returns the file's path.
 
     Rows already there are kept (their latent diversity and diversity are not recomputed unless
-    `overwrite`); with `quality`, every checkpoint row without a Quality gets one, measured on
-    `quality_n` validation windows (one generated future each against the true ones).
+    `overwrite`), and a row without a `gate_open` column (a file from before it) gets it; with
+    `quality`, every checkpoint row without a Quality gets one, measured on `quality_n`
+    validation windows (one generated future each against the true ones).
     """
     from hydra.utils import instantiate
 
@@ -262,17 +275,20 @@ def curves_from_checkpoints(
         row = rows.get(step, {})
         todo_point = overwrite or not row.get("diversity")
         todo_quality = quality and (overwrite or not row.get("quality"))
-        if not (todo_point or todo_quality):
+        todo_gate = "gate_open" not in row  # "" in the column: measured, the scheme has no g
+        if not (todo_point or todo_quality or todo_gate):
             continue
         network = load_model(checkpoint).network
         if todo_point:
             row.update(curve_point(network, observed, future.shape[1], k, seed), source="checkpoint")
+        elif todo_gate:
+            row["gate_open"] = gate_open(network)
         if todo_quality:
             row["quality"] = checkpoint_quality(network, quality_observed, quality_future, quality_epochs, inputs, seed)
         row.update(step=step, checkpoint=str(checkpoint))
         rows[step] = row
         write_curves(path, rows)  # after every checkpoint, so an interruption keeps what was done
-        log.info("%s: step %d %s", run_dir.name, step, {key: row.get(key) for key in ("diversity", "quality")})
+        log.info("%s: step %d %s", run_dir.name, step, {k: row.get(k) for k in ("diversity", "gate_open", "quality")})
     return path
 
 

@@ -8,6 +8,11 @@ where teacher forcing is over (`schedule/p_tf` 0) and the first where the KL wei
 posterior collapses, and when against the schedules, can be seen; summary.json holds the numbers
 (`over_training`: the KL at fractions of training and the lowest after the highest).
 
+Where the panel's runs measured it at their periodic checkpoints (curves.csv's `gate_open`),
+a second row beneath shows the fraction of g's units that a prior z switches on, per seed and
+its mean, on the same steps: a posterior that collapses while g shuts z off can be read from
+the two rows together.
+
 Walker et al.'s KL (a sum of per-step KLs, "not comparable") and the schemes without a KL term
 (N/A) are left out and named above the panels.
 """
@@ -29,6 +34,7 @@ from stochmotion.training.rundir import LOG_FILE
 
 KL_FIGURE = "kl_over_training.png"
 KL, P_TF, KL_WEIGHT = "train/kl_epoch", "schedule/p_tf", "schedule/kl_weight"
+GATE = "gate_open"  # curves.csv: the fraction of g's units a prior z opens
 FLOOR = 1e-4  # a KL logged as 0 is drawn here: the axis is logarithmic
 
 
@@ -46,26 +52,32 @@ def read_log(run: Path) -> pd.DataFrame:
     return pd.read_csv(path) if path.is_file() else pd.DataFrame()
 
 
+def read_gate(result: Result) -> pd.Series:
+    """The run's gate by step, from its curves.csv (empty where it has none)."""
+    curves = pd.read_csv(result.curves) if result.curves is not None else pd.DataFrame()
+    if GATE not in curves:
+        return pd.Series(dtype=float)
+    return curves.dropna(subset=[GATE]).set_index("step")[GATE].astype(float)
+
+
 def median(values: Sequence[float | None]) -> float | None:
     found = [v for v in values if v is not None]
     return statistics.median(found) if found else None
 
 
+def draw_seeds(ax, method: str, traces: Sequence[pd.Series], color: str, floor: float = 0.0) -> None:
+    """Each seed's trace thin, their mean (on the steps all of them have) thick and labelled."""
+    for trace in traces:
+        ax.plot(trace.index, trace.clip(lower=floor), color=color, lw=0.6, alpha=0.45)
+    if traces:
+        mean = pd.concat(traces, axis=1).dropna().mean(axis=1)
+        ax.plot(mean.index, mean.clip(lower=floor), color=color, lw=2, label=f"{methods.label(method)} ({len(traces)})")
+
+
 def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], colors: dict[str, str]) -> None:
     for method, results in runs.items():
-        color = colors[method]
-        traces = []
-        for result in results:
-            log = logs[result.path]
-            trace = log.dropna(subset=[KL])[["step", KL]] if KL in log else pd.DataFrame()
-            if len(trace):
-                ax.plot(trace["step"], trace[KL].clip(lower=FLOOR), color=color, lw=0.6, alpha=0.45)
-                traces.append(trace.set_index("step")[KL])
-        if traces:
-            mean = pd.concat(traces, axis=1).dropna().mean(axis=1)
-            ax.plot(
-                mean.index, mean.clip(lower=FLOOR), color=color, lw=2, label=f"{methods.label(method)} ({len(traces)})"
-            )
+        traces = [log.dropna(subset=[KL]).set_index("step")[KL] for r in results if KL in (log := logs[r.path])]
+        draw_seeds(ax, method, [t for t in traces if len(t)], colors[method], FLOOR)
     every = [logs[r.path] for results in runs.values() for r in results]
     for step, text, style in (
         (median([first_step(log, P_TF, 0.0, above=False) for log in every]), "teacher forcing over", "--"),
@@ -103,14 +115,30 @@ def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panel
     return kept, logs, sorted(left_out)
 
 
+def draw_gate_panel(ax, runs: dict[str, list[Result]], gates: dict[Path, pd.Series], colors: dict[str, str]) -> None:
+    for method, results in runs.items():
+        draw_seeds(ax, method, [gates[r.path] for r in results if len(gates[r.path])], colors[method])
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("training iteration")
+    ax.set_ylabel("fraction of g's units open under the prior")
+    if ax.get_lines():
+        ax.legend(fontsize=7, loc="upper right")
+    else:
+        ax.text(0.5, 0.5, "no run of this panel measured g's gate", transform=ax.transAxes, ha="center", fontsize=8)
+
+
 def draw(panels: Panels, logs: dict[Path, pd.DataFrame], left_out: Sequence[str]) -> Figure:
     drawn = sorted({m for group in panels.values() for m in group})
     colors = {m: f"C{i % 10}" for i, m in enumerate(drawn)}  # one colour a method in every panel
-    fig = Figure(figsize=(6.5 * len(panels), 4.4), constrained_layout=True)
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
-    for ax, ((setting, dataset), group) in zip(axes, panels.items()):
-        draw_panel(ax, group, logs, colors)
-        ax.set_title(f"{setting}, {dataset}: thin lines seeds, thick their mean (n)", fontsize=9)
+    gates = {r.path: read_gate(r) for group in panels.values() for runs in group.values() for r in runs}
+    rows = 2 if any(len(gate) for gate in gates.values()) else 1
+    fig = Figure(figsize=(6.5 * len(panels), 4.4 * rows), constrained_layout=True)
+    axes = fig.subplots(rows, len(panels), squeeze=False, sharex="col")
+    for column, ((setting, dataset), group) in enumerate(panels.items()):
+        draw_panel(axes[0, column], group, logs, colors)
+        axes[0, column].set_title(f"{setting}, {dataset}: thin lines seeds, thick their mean (n)", fontsize=9)
+        if rows == 2:
+            draw_gate_panel(axes[1, column], group, gates, colors)
     if left_out:
         text = f"Left out (KL absent or not comparable): {', '.join(left_out)}"
         fig.suptitle(wrap(text, 60 * len(panels)), fontsize=8)

@@ -19,8 +19,9 @@ setting it reports:
   (those present) and over every action;
 - **Over training**: each scheme's training KL of the epoch (csv/metrics.csv) and the
   diversity of its periodic checkpoints (curves.csv, Figures 5-6) at fixed fractions of its
-  training, seed means; and each run's lowest training KL of the epoch after its highest (the
-  annealing's start, where the KL weight is near 0), with the step where it was logged
+  training, seed means, with the fraction of g's units that a prior z switches on
+  (`gate_open`, curves.csv) where the runs have it; and each run's lowest training KL of the
+  epoch after its highest (the annealing's start, where the KL weight is near 0), with the step where it was logged
   (`kl_lowest`, `kl_lowest_step`): how far the KL falls, which the fractions can miss (a
   posterior that collapses while teacher forcing lasts and opens again after it).
 
@@ -150,14 +151,17 @@ def at_fractions(points: Sequence[tuple[float, float]], last_step: float) -> lis
     return values
 
 
+def points_of(rows: Sequence[dict], column: str) -> list[tuple[float, float]]:
+    """(step, value) of every row that has both, sorted by step."""
+    points = [(number_or_none(row.get("step")), number_or_none(row.get(column))) for row in rows]
+    return sorted((s, v) for s, v in points if s is not None and v is not None)
+
+
 def run_over_training(run: Path) -> dict | None:
-    """A run's training KL of the epoch and its checkpoints' diversity at FRACTIONS of training."""
-    log = [(number_or_none(row.get("step")), number_or_none(row.get(KL_COLUMN))) for row in read_rows(run / LOG_FILE)]
-    kl = sorted((s, v) for s, v in log if s is not None and v is not None)
-    curves = [
-        (number_or_none(row.get("step")), number_or_none(row.get("diversity"))) for row in read_rows(run / CURVES_FILE)
-    ]
-    diversity = sorted((s, v) for s, v in curves if s is not None and v is not None)
+    """A run's training KL of the epoch, its checkpoints' diversity and gate at FRACTIONS of training."""
+    kl = points_of(read_rows(run / LOG_FILE), KL_COLUMN)
+    curves = read_rows(run / CURVES_FILE)
+    diversity, gate = points_of(curves, "diversity"), points_of(curves, "gate_open")
     last = max([s for s, _ in kl] + [s for s, _ in diversity], default=None)
     if not last:
         return None
@@ -166,6 +170,7 @@ def run_over_training(run: Path) -> dict | None:
     return {
         "kl": at_fractions(kl, last),
         "diversity": at_fractions(diversity, last) if diversity else [None] * len(FRACTIONS),
+        "gate_open": at_fractions(gate, last) if gate else [None] * len(FRACTIONS),
         "last_step": last,
         "kl_lowest": lowest[1],
         "kl_lowest_step": lowest[0],
@@ -174,7 +179,7 @@ def run_over_training(run: Path) -> dict | None:
 
 def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
     """{method: {"fractions", "kl": [statistics], "diversity": [statistics], "last_step", "kl_lowest",
-    "kl_lowest_step": statistics}}."""
+    "kl_lowest_step": statistics}}, with "gate_open": [statistics] where a run's curves.csv has it."""
     rows = {}
     for method, runs in usable.items():
         traces = [t for t in (run_over_training(r.path) for r in runs) if t is not None]
@@ -182,14 +187,14 @@ def over_training(usable: dict[str, list[Result]]) -> dict[str, dict]:
             continue
         # N/A: the scheme has no KL term; "not comparable": Walker's sum of per-step KLs.
         status = sorted(str(s) for r in runs if (s := cell_status(r, "kl_train")))
+        traced = ("kl", "diversity") + (
+            ("gate_open",) if any(v is not None for t in traces for v in t["gate_open"]) else ()
+        )
         rows[method] = {
             "fractions": list(FRACTIONS),
             "kl_status": status[0] if status else None,
             **{key: statistics([t[key] for t in traces]) for key in ("last_step", "kl_lowest", "kl_lowest_step")},
-            **{
-                key: [statistics([t[key][i] for t in traces]) for i in range(len(FRACTIONS))]
-                for key in ("kl", "diversity")
-            },
+            **{key: [statistics([t[key][i] for t in traces]) for i in range(len(FRACTIONS))] for key in traced},
         }
     return rows
 
@@ -260,10 +265,14 @@ def training_table(rows: dict[str, dict]) -> list[str]:
     for method, row in rows.items():
         kl_name = "training KL of the epoch" + (f" ({row['kl_status']})" if row["kl_status"] else "")
         lowest = f"{cell(row['kl_lowest'])} (at {step_cell(row['kl_lowest_step'])})" if row["kl_lowest"]["n"] else ""
-        for key, name, last in (("kl", kl_name, lowest), ("diversity", "diversity of the checkpoint", "")):
+        for key, name, last in (
+            ("kl", kl_name, lowest),
+            ("diversity", "diversity of the checkpoint", ""),
+            ("gate_open", "fraction of g's units open under the prior", ""),
+        ):
             if key == "kl" and row["kl_status"] == "N/A":
                 continue
-            if any(s["n"] for s in row[key]):
+            if any(s["n"] for s in row.get(key, ())):
                 cells = " | ".join(cell(s) for s in row[key])
                 lines.append(f"| {methods.label(method)} | {name} | {cells} | {last} |")
     return lines
