@@ -90,5 +90,6 @@ def test_a_second_row_draws_the_gate_where_the_curves_measured_it(runs):
     assert list(mean.get_xdata()) == [100, 200, 400] and np.allclose(mean.get_ydata(), [0.3, 0.15, 0.05])
     assert "Yan et al. (concatenation) (2)" not in lines  # its runs have no gate column
     assert gate_axis.get_ylim() == (0, 1)
-    assert not figure.axes[3].get_lines() and "measured" in figure.axes[3].texts[0].get_text()  # CMU: no gate
+    cmu = figure.axes[3]  # no gate: a text says so, the schedules are still drawn
+    assert [line.get_label()[0] for line in cmu.get_lines()] == ["_", "_"] and "measured" in cmu.texts[0].get_text()
     assert len(draw(*panels_of(collect(runs), ["cpu_long"])).axes) == 1  # that setting's run has no curves

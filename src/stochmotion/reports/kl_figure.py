@@ -74,17 +74,22 @@ def draw_seeds(ax, method: str, traces: Sequence[pd.Series], color: str, floor: 
         ax.plot(mean.index, mean.clip(lower=floor), color=color, lw=2, label=f"{methods.label(method)} ({len(traces)})")
 
 
-def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], colors: dict[str, str]) -> None:
-    for method, results in runs.items():
-        traces = [log.dropna(subset=[KL]).set_index("step")[KL] for r in results if KL in (log := logs[r.path])]
-        draw_seeds(ax, method, [t for t in traces if len(t)], colors[method], FLOOR)
+def draw_schedules(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], labelled: bool) -> None:
+    """Where teacher forcing is over and where the KL weight reaches 1/2: the medians over the runs."""
     every = [logs[r.path] for results in runs.values() for r in results]
     for step, text, style in (
         (median([first_step(log, P_TF, 0.0, above=False) for log in every]), "teacher forcing over", "--"),
         (median([first_step(log, KL_WEIGHT, 0.5, above=True) for log in every]), "KL weight 1/2", ":"),
     ):
         if step is not None:
-            ax.axvline(step, color="0.3", ls=style, lw=1, label=f"{text} (step {step:.0f})")
+            ax.axvline(step, color="0.3", ls=style, lw=1, label=f"{text} (step {step:.0f})" if labelled else None)
+
+
+def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], colors: dict[str, str]) -> None:
+    for method, results in runs.items():
+        traces = [log.dropna(subset=[KL]).set_index("step")[KL] for r in results if KL in (log := logs[r.path])]
+        draw_seeds(ax, method, [t for t in traces if len(t)], colors[method], FLOOR)
+    draw_schedules(ax, runs, logs, labelled=True)
     ax.set_yscale("log")
     ax.set_xlabel("training iteration")
     ax.set_ylabel("training KL of the epoch (no annealing weight)")
@@ -115,13 +120,17 @@ def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panel
     return kept, logs, sorted(left_out)
 
 
-def draw_gate_panel(ax, runs: dict[str, list[Result]], gates: dict[Path, pd.Series], colors: dict[str, str]) -> None:
+def draw_gate_panel(
+    ax, runs: dict[str, list[Result]], gates: dict[Path, pd.Series], logs: dict[Path, pd.DataFrame], colors
+) -> None:
     for method, results in runs.items():
         draw_seeds(ax, method, [gates[r.path] for r in results if len(gates[r.path])], colors[method])
+    measured = bool(ax.get_lines())
+    draw_schedules(ax, runs, logs, labelled=False)  # the KL panel's legend names them
     ax.set_ylim(0, 1)
     ax.set_xlabel("training iteration")
     ax.set_ylabel("fraction of g's units open under the prior")
-    if ax.get_lines():
+    if measured:
         ax.legend(fontsize=7, loc="upper right")
     else:
         ax.text(0.5, 0.5, "no run of this panel measured g's gate", transform=ax.transAxes, ha="center", fontsize=8)
@@ -138,7 +147,8 @@ def draw(panels: Panels, logs: dict[Path, pd.DataFrame], left_out: Sequence[str]
         draw_panel(axes[0, column], group, logs, colors)
         axes[0, column].set_title(f"{setting}, {dataset}: thin lines seeds, thick their mean (n)", fontsize=9)
         if rows == 2:
-            draw_gate_panel(axes[1, column], group, gates, colors)
+            draw_gate_panel(axes[1, column], group, gates, logs, colors)
+            axes[0, column].set_xlabel("")  # the gate's panel beneath carries the shared axis
     if left_out:
         text = f"Left out (KL absent or not comparable): {', '.join(left_out)}"
         fig.suptitle(wrap(text, 60 * len(panels)), fontsize=8)
