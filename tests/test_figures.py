@@ -3,10 +3,12 @@ stochmotion.evaluation.curves), on small hand-made inputs and a few-step trainin
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -18,7 +20,7 @@ from PIL import Image
 
 from stochmotion import scales
 from stochmotion.drivers import reproduce
-from stochmotion.evaluation.curves import COLUMNS, curves_from_checkpoints, read_curves
+from stochmotion.evaluation.curves import COLUMNS, NO_GATE, curves_from_checkpoints, gate_open, read_curves
 from stochmotion.evaluation.curves import write_curves as write_curves_file
 from stochmotion.evaluation.predictors import load_model
 from stochmotion.reports import figures as F
@@ -220,7 +222,15 @@ def test_a_curves_file_from_before_the_gate_column_gets_it_from_the_checkpoints(
     write_curves_file(path, after)
     repro.quality_curves("h36m", "mixmatch")
     assert "measured already" in capsys.readouterr().out
-    old = pd.read_csv(path).drop(columns=["gate_open"])
-    old.to_csv(path, index=False)
-    repro.quality_curves("h36m", "mixmatch")  # every Quality there, the gate column missing: a step
+    # A run resumed under the new code: its callback rewrote the old rows with an empty gate.
+    after[2]["gate_open"] = ""
+    write_curves_file(path, after)
+    repro.quality_curves("h36m", "mixmatch")  # every Quality there, one gate missing: a step
     assert "stochmotion.evaluation.curves" in capsys.readouterr().out
+    curves_from_checkpoints(run, n_conditions=4, k=3)
+    assert float(read_curves(path)[2]["gate_open"]) == pytest.approx(float(rows[2]["gate_open"]), rel=1e-9)
+
+
+def test_a_scheme_without_g_has_its_gate_written_as_not_applicable():
+    assert gate_open(SimpleNamespace(conditioning=object())) == NO_GATE == "N/A"  # e.g. Barsoum's
+    assert pd.isna(pd.read_csv(io.StringIO(f"step,gate_open\n2,{NO_GATE}\n"))["gate_open"][0])  # read as no value

@@ -101,7 +101,7 @@ def test_the_gate_is_traced_for_the_runs_whose_curves_measured_it(runs):
     diversity = {0: 0.0, 500: 1.0, 1000: 2.0}
     for seed in (0, 1):
         write_curves(runs / f"mixmatch{seed}", diversity, {0: "", 500: 0.3, 1000: 0.01 * (seed + 1)})
-        write_curves(runs / f"yan{seed}", diversity, {0: "", 500: "", 1000: ""})  # measured: no g
+        write_curves(runs / f"yan{seed}", diversity, {0: "", 500: "N/A", 1000: "N/A"})  # measured: no g
     summary = summarise(collect(runs), ["cpu_small"])
     over_training = summary["settings"]["cpu_small"]["h36m"]["over_training"]
     gate = over_training["mixmatch"]["gate_open"]

@@ -239,8 +239,8 @@ class Reproduction:
             s for p in (directory / "checkpoints" / "periodic").glob("*.ckpt") if (s := checkpoint_step(p)) is not None
         }
         rows = read_curves(directory / CURVES_FILE)
-        # A row without the gate_open column comes from before it: the curves command adds it.
-        if steps and all(rows.get(s, {}).get("quality") and "gate_open" in rows.get(s, {}) for s in steps):
+        # A row without a gate_open (e.g. of a file from before the column): the curves command adds it.
+        if steps and all(rows.get(s, {}).get("quality") and rows.get(s, {}).get("gate_open") for s in steps):
             print(f"= {directory}: quality curve and gate measured already")
             return
         self.step("curves", dataset, self.label(method, setting, seed), curves_command([directory], self.scale), env)

@@ -20,8 +20,8 @@ was measured in memory before one existed, e.g. step 0), `latent_diversity_mean`
 states h_z over K samples, mean and std over the N conditions), `diversity` (SPEC 5, in the
 model's output space, of the K futures decoded from those same h_z), `gate_open` (the fraction
 of g's units that a prior z switches on, `MixAndMatch.gate_open`: Mix-and-Match and Yan with
-position placement, empty for the schemes without g; a file written before the column existed
-has no such column, and the offline command adds it), `quality`
+position placement; "N/A" for the schemes without g; empty where not measured, as in the rows
+of a file written before the column existed, which the offline command fills), `quality`
 (1 - held-out accuracy of a real-vs-generated classifier, empty until computed), `n_conditions`,
 `k`, `source` ("callback" or "checkpoint").
 
@@ -71,6 +71,7 @@ COLUMNS = (
     "source",
 )
 _STEP = re.compile(r"step(\d+)")
+NO_GATE = "N/A"  # curves.csv's gate_open for a scheme without g
 
 
 # ------------------------------------------------------------------------------ measuring
@@ -123,10 +124,11 @@ def curve_point(network: MotionNetwork, observed: torch.Tensor, steps: int, k: i
 
 
 def gate_open(network: MotionNetwork) -> float | str:
-    """The scheme's `gate_open` (fraction of g's units open under the prior), or "" where it has no g."""
+    """The scheme's `gate_open` (fraction of g's units open under the prior), or "N/A" where it
+    has no g: an empty cell is one not measured."""
     measure = getattr(network.conditioning, "gate_open", None)
     value = measure() if measure is not None else None
-    return "" if value is None else value
+    return NO_GATE if value is None else value
 
 
 def checkpoint_quality(
@@ -249,7 +251,7 @@ def curves_from_checkpoints(
     """Fill RUN_DIR/curves.csv from the run's periodic checkpoints; returns the file's path.
 
     Rows already there are kept (their latent diversity and diversity are not recomputed unless
-    `overwrite`), and a row without a `gate_open` column (a file from before it) gets it; with
+    `overwrite`), and a row without a `gate_open` (e.g. of a file from before the column) gets it; with
     `quality`, every checkpoint row without a Quality gets one, measured on `quality_n`
     validation windows (one generated future each against the true ones).
     """
@@ -275,7 +277,7 @@ def curves_from_checkpoints(
         row = rows.get(step, {})
         todo_point = overwrite or not row.get("diversity")
         todo_quality = quality and (overwrite or not row.get("quality"))
-        todo_gate = "gate_open" not in row  # "" in the column: measured, the scheme has no g
+        todo_gate = not row.get("gate_open")  # "N/A": measured, the scheme has no g
         if not (todo_point or todo_quality or todo_gate):
             continue
         network = load_model(checkpoint).network
