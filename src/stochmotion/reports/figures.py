@@ -268,9 +268,16 @@ def by_method(curves: Sequence[Curve], dataset: str) -> dict[str, list[Curve]]:
     return grouped
 
 
+DATASET_ORDER = ("h36m", "cmu", "synthetic")  # the order of the figures' panels; any other after, by name
+
+
+def dataset_order(dataset: str) -> tuple[int, str]:
+    """A sort key: the datasets of DATASET_ORDER first, in that order, then the others by name."""
+    return (DATASET_ORDER.index(dataset) if dataset in DATASET_ORDER else len(DATASET_ORDER), dataset)
+
+
 def datasets_of(curves: Sequence[Curve]) -> list[str]:
-    found = {c.dataset for c in curves}
-    return [d for d in ("h36m", "cmu", "synthetic") if d in found] + sorted(found - {"h36m", "cmu", "synthetic"})
+    return sorted({c.dataset for c in curves}, key=dataset_order)
 
 
 def note(ax, lines: Sequence[str]) -> None:

@@ -29,7 +29,7 @@ from matplotlib.figure import Figure
 from stochmotion import methods
 from stochmotion.reports.cells import cell_status
 from stochmotion.reports.discovery import Result
-from stochmotion.reports.figures import placeholder, save, wrap
+from stochmotion.reports.figures import dataset_order, placeholder, save, wrap
 from stochmotion.training.rundir import LOG_FILE
 
 KL_FIGURE = "kl_over_training.png"
@@ -114,7 +114,7 @@ def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panel
     logs = {r.path: read_log(r.path) for group in panels.values() for runs in group.values() for r in runs}
     kept = {
         key: {m: sorted(runs, key=lambda r: r.seed or 0) for m, runs in sorted(group.items())}
-        for key, group in sorted(panels.items(), key=lambda item: (item[0][0], item[0][1] != "h36m", item[0][1]))
+        for key, group in sorted(panels.items(), key=lambda item: (item[0][0], dataset_order(item[0][1])))
         if any(KL in logs[r.path] for runs in group.values() for r in runs)
     }
     return kept, logs, sorted(left_out)
