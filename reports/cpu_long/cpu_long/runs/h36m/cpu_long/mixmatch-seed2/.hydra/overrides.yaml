@@ -1,0 +1,5 @@
+- experiment=cpu_long
+- data=h36m
+- conditioning=mixmatch
+- seed=2
+- callbacks=[default,training_curves]
