@@ -251,9 +251,9 @@ def curves_from_checkpoints(
     """Fill RUN_DIR/curves.csv from the run's periodic checkpoints; returns the file's path.
 
     Rows already there are kept (their latent diversity and diversity are not recomputed unless
-    `overwrite`), and a row without a `gate_open` (e.g. of a file from before the column) gets it; with
-    `quality`, every checkpoint row without a Quality gets one, measured on `quality_n`
-    validation windows (one generated future each against the true ones).
+    `overwrite`), and a row without a `gate_open` (e.g. of a file from before the column) gets
+    it; with `quality`, every checkpoint row without a Quality gets one, measured on
+    `quality_n` validation windows (one generated future each against the true ones).
     """
     from hydra.utils import instantiate
 

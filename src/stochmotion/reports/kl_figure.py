@@ -121,7 +121,11 @@ def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panel
 
 
 def draw_gate_panel(
-    ax, runs: dict[str, list[Result]], gates: dict[Path, pd.Series], logs: dict[Path, pd.DataFrame], colors
+    ax,
+    runs: dict[str, list[Result]],
+    gates: dict[Path, pd.Series],
+    logs: dict[Path, pd.DataFrame],
+    colors: dict[str, str],
 ) -> None:
     for method, results in runs.items():
         draw_seeds(ax, method, [gates[r.path] for r in results if len(gates[r.path])], colors[method])

@@ -21,9 +21,10 @@ setting it reports:
   diversity of its periodic checkpoints (curves.csv, Figures 5-6) at fixed fractions of its
   training, seed means, with the fraction of g's units that a prior z switches on
   (`gate_open`, curves.csv) where the runs have it; and each run's lowest training KL of the
-  epoch after its highest (the annealing's start, where the KL weight is near 0), with the step where it was logged
-  (`kl_lowest`, `kl_lowest_step`): how far the KL falls, which the fractions can miss (a
-  posterior that collapses while teacher forcing lasts and opens again after it).
+  epoch after its highest (the annealing's start, where the KL weight is near 0), with the
+  step where it was logged (`kl_lowest`, `kl_lowest_step`): how far the KL falls, which the
+  fractions can miss (a posterior that collapses while teacher forcing lasts and opens again
+  after it).
 
 Every value is a mean over the seeds that a table cell of the same method would use
 (`stochmotion.reports.cells.select`), with its std and n, so the summary and the tables
