@@ -120,3 +120,27 @@ def test_the_readme_s_capacity_block_is_written_from_capacity_json(widths, tmp_p
 
 def test_a_capacity_block_without_its_file_says_so(tmp_path):
     assert "does not exist (`make capacity`)" in capacity.readme_block(tmp_path / "absent")
+
+
+def test_the_gate_panel_draws_the_seeds_that_measured_it_and_counts_them(widths, tmp_path, monkeypatch):
+    narrow, wide = widths
+    for run, gate in ((narrow / "yan-128-0", 0.1), (wide / "yan-256-0", 0.02)):
+        curves = pd.read_csv(run / "curves.csv")
+        curves["gate_open"] = [None, gate]  # step 0's row is not measured
+        curves.to_csv(run / "curves.csv", index=False)
+    drawn = {}
+
+    def keep(fig, out):
+        drawn["figure"] = fig
+        return out
+
+    monkeypatch.setattr(capacity, "save", keep)
+    capacity.figure(capacity.find_runs(widths, ["yan", "mixmatch"], "h36m"), tmp_path / "capacity.png")
+    gate = drawn["figure"].axes[-1]
+    assert "g's units" in gate.get_title()
+    lines = {line.get_label(): list(line.get_ydata()) for line in gate.get_lines()}
+    # Yan's other two 128-unit seeds and Mix-and-Match's runs have no gate column: not counted
+    assert lines == {
+        "Yan et al. (concatenation), 128 units (n = 1)": [0.1],
+        "Yan et al. (concatenation), 256 units (n = 1)": [0.02],
+    }

@@ -10,7 +10,8 @@ units, everything else as cpu_long_short_tf; this report sets the widths side by
 
 Each evaluated training run below `--runs` of the named methods and dataset is read with its
 width (config.yaml's model.hidden_size): its curves over training (the validation KL from
-csv/metrics.csv, diversity and latent diversity from curves.csv) and its evaluation
+csv/metrics.csv; diversity, latent diversity and the fraction of g's units a prior z opens,
+`gate_open`, from curves.csv: each panel's n counts the seeds that have it) and its evaluation
 (eval/metrics.json: test KL, Tr KL, diversity, latent diversity, all from one checkpoint).
 Written: capacity.png (the curves, mean over seeds per method and width), capacity.json and
 capacity.md (the final values, mean ± std (n), and each wider width against the narrowest: the
@@ -54,6 +55,7 @@ CURVES: tuple[tuple[str, str, str, bool], ...] = (
     ("val/kl", "log", "validation KL", True),
     ("diversity", "curves", "diversity", False),
     ("latent_diversity_mean", "curves", "latent diversity of h_z", False),
+    ("gate_open", "curves", "fraction of g's units open under the prior", False),
 )
 STYLES = ("-", "--", ":", "-.")
 #: the final values the README's block shows (capacity.md has every one of FINAL; latent diversity's
@@ -245,7 +247,7 @@ def readme_block(directory: Path, link_dir: Path | None = None) -> str:
 def figure(runs: Sequence[Run], out: Path) -> Path:
     grouped = groups(runs)
     widths = sorted({w for _, w in grouped})
-    fig = Figure(figsize=(15, 4))
+    fig = Figure(figsize=(5 * len(CURVES), 4))
     for i, (column, source, title, log) in enumerate(CURVES):
         ax = fig.add_subplot(1, len(CURVES), i + 1)
         for (method, width), members in grouped.items():
@@ -262,7 +264,7 @@ def figure(runs: Sequence[Run], out: Path) -> Path:
                 marker=".",
                 label=f"{methods.label(method)}, {width} units (n = {len(parts)})",
             )
-        ax.set_title(f"{title} over training (mean over seeds)", fontsize=9)
+        ax.set_title(f"{title}\nover training (mean over seeds)", fontsize=9)
         ax.set_xlabel("training iteration")
         ax.set_ylabel(title + (" (log scale)" if log else ""))
         if log:
