@@ -35,7 +35,7 @@ def write_log(run: Path, kl_by_step: dict[int, float]) -> None:
 
 
 def write_curves(run: Path, diversity_by_step: dict[int, float], gate_by_step: dict | None = None) -> None:
-    """curves.csv with its diversity and, given `gate_by_step`, a gate_open column ("": no g)."""
+    """curves.csv with its diversity and, given `gate_by_step`, a gate_open column ("N/A": no g)."""
     with open(run / "curves.csv", "w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow(["step", "diversity"] + (["gate_open"] if gate_by_step is not None else []))
