@@ -19,6 +19,7 @@ from hydra import compose, initialize_config_dir
 from PIL import Image
 
 from stochmotion import scales
+from stochmotion.baselines.barsoum import AdditiveNoise
 from stochmotion.drivers import reproduce
 from stochmotion.evaluation.curves import COLUMNS, NO_GATE, curves_from_checkpoints, gate_open, read_curves
 from stochmotion.evaluation.curves import write_curves as write_curves_file
@@ -232,5 +233,5 @@ def test_a_curves_file_from_before_the_gate_column_gets_it_from_the_checkpoints(
 
 
 def test_a_scheme_without_g_has_its_gate_written_as_not_applicable():
-    assert gate_open(SimpleNamespace(conditioning=object())) == NO_GATE == "N/A"  # e.g. Barsoum's
+    assert gate_open(SimpleNamespace(conditioning=AdditiveNoise(16, 12))) == NO_GATE == "N/A"  # Barsoum's
     assert pd.isna(pd.read_csv(io.StringIO(f"step,gate_open\n2,{NO_GATE}\n"))["gate_open"][0])  # read as no value

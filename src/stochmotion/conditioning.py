@@ -188,6 +188,11 @@ class Conditioning(nn.Module):
         """Norms of the weights acting on z ('noise') and on the condition ('condition') (SPEC 5)."""
         return {"noise": 0.0, "condition": float(self.hidden_size) ** 0.5}
 
+    def gate_open(self) -> float | None:
+        """The fraction of the units of the scheme's noise map g that a prior z switches on
+        (`MixAndMatch.gate_open`); None for a scheme without g."""
+        return None
+
     def posterior_modules(self) -> list[nn.Module]:
         """The scheme's modules that only the posterior (training, the ELBO) runs: not counted among
         the parameters used at sampling (Table 1's parameter count)."""

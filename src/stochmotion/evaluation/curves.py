@@ -126,8 +126,7 @@ def curve_point(network: MotionNetwork, observed: torch.Tensor, steps: int, k: i
 def gate_open(network: MotionNetwork) -> float | str:
     """The scheme's `gate_open` (fraction of g's units open under the prior), or "N/A" where it
     has no g: an empty cell is one not measured."""
-    measure = getattr(network.conditioning, "gate_open", None)
-    value = measure() if measure is not None else None
+    value = network.conditioning.gate_open()
     return NO_GATE if value is None else value
 
 

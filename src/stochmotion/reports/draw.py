@@ -11,7 +11,8 @@ from stochmotion.files import shown
 from stochmotion.reports import figures as F
 from stochmotion.reports.discovery import Result
 
-FIGURE_FILES = ("fig4_samples.png", "samples.gif", "fig5_latent_diversity.png", "fig6_diversity_quality.png")
+SAMPLE_FIGURES = ("fig4_samples.png", "samples.gif")  # drawn from one run's samples
+FIGURE_FILES = (*SAMPLE_FIGURES, "fig5_latent_diversity.png", "fig6_diversity_quality.png")
 
 
 def preference(result: Result) -> tuple:
@@ -42,7 +43,7 @@ def draw_figures(
     paths, problems = [], []
     chosen = pick_samples(results, samples_run)
     preferred = pick_samples(results, samples_run, with_samples_only=False)
-    drawn_before = samples_run is None and (out / FIGURE_FILES[0]).is_file()
+    drawn_before = samples_run is None and (out / SAMPLE_FIGURES[0]).is_file()
     if drawn_before and preferred is not None and (chosen is None or preference(chosen) != preference(preferred)):
         # The run the figures show has no samples here (archived only: samples hold poses and
         # are never archived): the figures drawn from it stay, not replaced by another run's.
@@ -50,7 +51,7 @@ def draw_figures(
             "fig4 and samples.gif kept as they were: no samples here of "
             f"`{shown(preferred.path)}`, the run they would show"
         )
-        paths += [out / name for name in FIGURE_FILES[:2] if (out / name).is_file()]  # still the report's
+        paths += [out / name for name in SAMPLE_FIGURES if (out / name).is_file()]  # still the report's
         chosen = None
     elif chosen is None:
         reason = (

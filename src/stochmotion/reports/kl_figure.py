@@ -30,34 +30,26 @@ from stochmotion import methods
 from stochmotion.reports.cells import cell_status
 from stochmotion.reports.discovery import Result
 from stochmotion.reports.figures import dataset_order, placeholder, save, wrap
-from stochmotion.training.rundir import LOG_FILE
+from stochmotion.reports.summary import KL_COLUMN, points_of, read_rows
+from stochmotion.training.rundir import CURVES_FILE, LOG_FILE
 
 KL_FIGURE = "kl_over_training.png"
-KL, P_TF, KL_WEIGHT = "train/kl_epoch", "schedule/p_tf", "schedule/kl_weight"
+P_TF, KL_WEIGHT = "schedule/p_tf", "schedule/kl_weight"
 GATE = "gate_open"  # curves.csv: the fraction of g's units a prior z opens
 FLOOR = 1e-4  # a KL logged as 0 is drawn here: the axis is logarithmic
+Rows = list[dict]  # a CSV file's rows, as `summary.read_rows` gives them
 
 
-def first_step(log: pd.DataFrame, column: str, reached: float, above: bool) -> float | None:
+def first_step(log: Rows, column: str, reached: float, above: bool) -> float | None:
     """The first logged step where `column` is at least (`above`) or at most `reached`."""
-    if column not in log:
-        return None
-    rows = log.dropna(subset=[column])
-    hits = rows[rows[column] >= reached] if above else rows[rows[column] <= reached]
-    return float(hits["step"].iloc[0]) if len(hits) else None
+    hits = [step for step, value in points_of(log, column) if (value >= reached if above else value <= reached)]
+    return hits[0] if hits else None
 
 
-def read_log(run: Path) -> pd.DataFrame:
-    path = run / LOG_FILE
-    return pd.read_csv(path) if path.is_file() else pd.DataFrame()
-
-
-def read_gate(result: Result) -> pd.Series:
-    """The run's gate by step, from its curves.csv (empty where it has none)."""
-    curves = pd.read_csv(result.curves) if result.curves is not None else pd.DataFrame()
-    if GATE not in curves:
-        return pd.Series(dtype=float)
-    return curves.dropna(subset=[GATE]).set_index("step")[GATE].astype(float)
+def trace(rows: Rows, column: str) -> pd.Series:
+    """`column` by step, read as the summary reads it (`summary.points_of`): empty where absent."""
+    points = points_of(rows, column)
+    return pd.Series([v for _, v in points], index=[s for s, _ in points], dtype=float)
 
 
 def median(values: Sequence[float | None]) -> float | None:
@@ -74,7 +66,7 @@ def draw_seeds(ax, method: str, traces: Sequence[pd.Series], color: str, floor: 
         ax.plot(mean.index, mean.clip(lower=floor), color=color, lw=2, label=f"{methods.label(method)} ({len(traces)})")
 
 
-def draw_schedules(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], labelled: bool) -> None:
+def draw_schedules(ax, runs: dict[str, list[Result]], logs: dict[Path, Rows], labelled: bool) -> None:
     """Where teacher forcing is over and where the KL weight reaches 1/2: the medians over the runs."""
     every = [logs[r.path] for results in runs.values() for r in results]
     for step, text, style in (
@@ -85,9 +77,9 @@ def draw_schedules(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFr
             ax.axvline(step, color="0.3", ls=style, lw=1, label=f"{text} (step {step:.0f})" if labelled else None)
 
 
-def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame], colors: dict[str, str]) -> None:
+def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, Rows], colors: dict[str, str]) -> None:
     for method, results in runs.items():
-        traces = [log.dropna(subset=[KL]).set_index("step")[KL] for r in results if KL in (log := logs[r.path])]
+        traces = [trace(logs[r.path], KL_COLUMN) for r in results]
         draw_seeds(ax, method, [t for t in traces if len(t)], colors[method], FLOOR)
     draw_schedules(ax, runs, logs, labelled=True)
     ax.set_yscale("log")
@@ -99,7 +91,7 @@ def draw_panel(ax, runs: dict[str, list[Result]], logs: dict[Path, pd.DataFrame]
 Panels = dict[tuple[str, str], dict[str, list[Result]]]
 
 
-def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panels, dict[Path, pd.DataFrame], list[str]]:
+def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panels, dict[Path, Rows], list[str]]:
     """{(setting, dataset): {method: its evaluated runs, by seed}} of the schemes with a comparable
     KL and a trace, h36m first; their logs; the schemes left out, with why."""
     panels: Panels = {}
@@ -111,11 +103,11 @@ def panels_of(results: Sequence[Result], settings: Sequence[str]) -> tuple[Panel
             left_out.add(f"{methods.label(r.method)} ({status})")
             continue
         panels.setdefault((r.setting, r.dataset), {}).setdefault(r.method, []).append(r)
-    logs = {r.path: read_log(r.path) for group in panels.values() for runs in group.values() for r in runs}
+    logs = {r.path: read_rows(r.path / LOG_FILE) for group in panels.values() for runs in group.values() for r in runs}
     kept = {
         key: {m: sorted(runs, key=lambda r: r.seed or 0) for m, runs in sorted(group.items())}
         for key, group in sorted(panels.items(), key=lambda item: (item[0][0], dataset_order(item[0][1])))
-        if any(KL in logs[r.path] for runs in group.values() for r in runs)
+        if any(logs[r.path] and KL_COLUMN in logs[r.path][0] for runs in group.values() for r in runs)
     }
     return kept, logs, sorted(left_out)
 
@@ -124,7 +116,7 @@ def draw_gate_panel(
     ax,
     runs: dict[str, list[Result]],
     gates: dict[Path, pd.Series],
-    logs: dict[Path, pd.DataFrame],
+    logs: dict[Path, Rows],
     colors: dict[str, str],
 ) -> None:
     for method, results in runs.items():
@@ -140,10 +132,11 @@ def draw_gate_panel(
         ax.text(0.5, 0.5, "no run of this panel measured g's gate", transform=ax.transAxes, ha="center", fontsize=8)
 
 
-def draw(panels: Panels, logs: dict[Path, pd.DataFrame], left_out: Sequence[str]) -> Figure:
+def draw(panels: Panels, logs: dict[Path, Rows], left_out: Sequence[str]) -> Figure:
     drawn = sorted({m for group in panels.values() for m in group})
     colors = {m: f"C{i % 10}" for i, m in enumerate(drawn)}  # one colour a method in every panel
-    gates = {r.path: read_gate(r) for group in panels.values() for runs in group.values() for r in runs}
+    runs = [r for group in panels.values() for results in group.values() for r in results]
+    gates = {r.path: trace(read_rows(r.path / CURVES_FILE), GATE) for r in runs}
     rows = 2 if any(len(gate) for gate in gates.values()) else 1
     fig = Figure(figsize=(6.5 * len(panels), 4.4 * rows), constrained_layout=True)
     axes = fig.subplots(rows, len(panels), squeeze=False, sharex="col")
